@@ -826,17 +826,33 @@ def simulate(mesh: CreaseMesh, *, drive: Sequence[int] | Mapping[int, float] | N
     if var.size == 0:
         raise GeometryError("the crease mesh has no hinge that can fold (no M, V or U edge "
                             "between two facets)")
-    cons = LoopConstraints(mesh, var)
-    ref = mesh.reference_fold_angles
-    signs = _signs_of(mesh, var)
-    # ---- the drive
-    tgt: NDArray[np.float64] | None = None
-    dvec: NDArray[np.float64] | None = None
-    if drive is not None and target is not None:
-        raise InvalidInput("give either drive (driving creases) or target (a state), not both")
-    if drive is not None:
-        dvec = _drive_vector(mesh, var, drive)
-    else:
+    goal = _Goal(mesh, var, m0, drive, target)
+    walk = _Walk(mesh, var, goal, step=float(step), tol=tol, min_step=min_step,
+                 collisions=collisions, respect_assignment=respect_assignment,
+                 stop_at_bifurcation=stop_at_bifurcation)
+    walk.leave_flat_start(facets, seed)
+    walk.run(int(max_steps), seed)
+    return walk.path()
+
+
+class _Goal:
+    """Where a path goes: a driving velocity over the variables, or a target state.
+
+    ``dvec`` (k,) the driving rates, or ``tgt`` (k,) the target fold angles (NaN = free);
+    exactly one is set.
+    """
+
+    def __init__(self, mesh: CreaseMesh, var: NDArray[np.int64], m0: int, drive: Any,
+                 target: ArrayLike | None) -> None:
+        self.ref = mesh.reference_fold_angles[var]
+        self.tgt: NDArray[np.float64] | None = None
+        self.dvec: NDArray[np.float64] | None = None
+        if drive is not None and target is not None:
+            raise InvalidInput("give either drive (driving creases) or target (a state), "
+                               "not both")
+        if drive is not None:
+            self.dvec = _drive_vector(mesh, var, drive)
+            return
         full = np.full(mesh.n_edges, np.nan)
         if target is None:
             fa = mesh.edges_fold_angle
@@ -850,44 +866,73 @@ def simulate(mesh: CreaseMesh, *, drive: Sequence[int] | Mapping[int, float] | N
                 raise InvalidInput(f"target must have one fold angle per edge ({m0}), got "
                                    f"{t_in.shape[0]}")
             full[:t_in.shape[0]] = t_in
-        tgt = full[var]
-    # ---- the start
-    dv = np.zeros(len(var))
-    tree = FacetTree(mesh)
-    collider = _Collider(mesh) if collisions else None
-    r0, J0 = cons.evaluate(dv)
-    assert J0 is not None
-    err0 = float(np.abs(r0).max()) if r0.size else 0.0
-    if err0 > 1e-8:
-        raise GeometryError(f"the reference state does not close (residual {err0:.2e}); its "
-                            "facets must have their true shape")
-    rank0 = _svd(J0)[0]
-    states = [dv.copy()]
-    ranks = [rank0]
-    clos = [err0]
+        self.tgt = full[var]
 
-    def drive_dir(x: NDArray[np.float64], N: NDArray[np.float64]
+    def preferred(self) -> NDArray[np.float64]:
+        """(k,) the fold-angle change the goal asks for at the start (0 where free)."""
+        if self.dvec is not None:
+            return self.dvec
+        assert self.tgt is not None
+        return np.where(np.isnan(self.tgt), 0.0, self.tgt - self.ref)
+
+    def direction(self, x: NDArray[np.float64], N: NDArray[np.float64]
                   ) -> tuple[NDArray[np.float64], float]:
-        if dvec is not None:
-            Nd = N[dvec != 0]
-            y = np.linalg.lstsq(Nd, dvec[dvec != 0], rcond=1e-10)[0]
-            return N @ y, float(np.linalg.norm(dvec))
-        assert tgt is not None
-        rho = ref[var] + x
-        g = np.where(np.isnan(tgt), 0.0, tgt - rho)
+        """The goal projected on the null space ``N`` at ``x``, and the goal's norm."""
+        if self.dvec is not None:
+            Nd = N[self.dvec != 0]
+            y = np.linalg.lstsq(Nd, self.dvec[self.dvec != 0], rcond=1e-10)[0]
+            return N @ y, float(np.linalg.norm(self.dvec))
+        assert self.tgt is not None
+        g = np.where(np.isnan(self.tgt), 0.0, self.tgt - (self.ref + x))
         return N @ (N.T @ g), float(np.linalg.norm(g))
 
-    pre = np.zeros(mesh.n_edges)
-    if dvec is not None:
-        pre[var] = dvec
-    else:
-        assert tgt is not None
-        pre[var] = np.where(np.isnan(tgt), 0.0, tgt - ref[var])
-    flat_start = mesh.is_flat and not np.any((np.abs(ref[var]) > 1e-9)
-                                             & (np.abs(ref[var]) < np.pi - 1e-9))
-    om2: NDArray[np.float64] | None = None
-    if flat_start:
-        rep = check_rigid_foldability(mesh, facets=facets, respect_assignment=respect_assignment,
+
+class _Walk:
+    """The stepping of :func:`simulate`: predictor along the projected goal, Newton back
+    to the closure manifold, halving on failure, the stop tests after each step."""
+
+    def __init__(self, mesh: CreaseMesh, var: NDArray[np.int64], goal: _Goal, *,
+                 step: float, tol: float, min_step: float, collisions: bool,
+                 respect_assignment: bool, stop_at_bifurcation: bool) -> None:
+        self.mesh, self.var, self.goal = mesh, var, goal
+        self.step, self.tol, self.min_step = step, tol, min_step
+        self.respect_assignment = respect_assignment
+        self.stop_at_bifurcation = stop_at_bifurcation
+        self.cons = LoopConstraints(mesh, var)
+        self.ref = mesh.reference_fold_angles[var]
+        self.signs = _signs_of(mesh, var)
+        self.tree = FacetTree(mesh)
+        self.collider = _Collider(mesh) if collisions else None
+        dv = np.zeros(len(var))
+        r0, J0 = self.cons.evaluate(dv)
+        assert J0 is not None
+        err0 = float(np.abs(r0).max()) if r0.size else 0.0
+        if err0 > 1e-8:
+            raise GeometryError(f"the reference state does not close (residual {err0:.2e}); "
+                                "its facets must have their true shape")
+        self.states = [dv.copy()]
+        self.ranks = [_svd(J0)[0]]
+        self.clos = [err0]
+        self.stop, self.message = "steps", ""
+        self.stop_ids: tuple[int, ...] = ()
+        self.om1: NDArray[np.float64] | None = None
+        self.om2: NDArray[np.float64] | None = None   # set: leave a singular point
+        self.rank_ref: int | None = None
+        self.prev_dir: NDArray[np.float64] | None = None
+        self.cur: Any = None                          # SVD at the current state
+        self.h = step
+
+    def leave_flat_start(self, facets: str, seed: int) -> None:
+        """At a flat start (a singular point) find the second-order flex to leave along."""
+        ref = self.ref
+        flat = self.mesh.is_flat and not np.any((np.abs(ref) > 1e-9)
+                                                & (np.abs(ref) < np.pi - 1e-9))
+        if not flat:
+            return
+        pre = np.zeros(self.mesh.n_edges)
+        pre[self.var] = self.goal.preferred()
+        rep = check_rigid_foldability(self.mesh, facets=facets,
+                                      respect_assignment=self.respect_assignment,
                                       seed=seed, prefer=pre)
         if not rep.foldable:
             raise GeometryError(
@@ -895,123 +940,144 @@ def simulate(mesh: CreaseMesh, *, drive: Sequence[int] | Mapping[int, float] | N
                 "it needs facet bending (triangulate the facets and pass facets='flexible'), "
                 "another mountain/valley assignment or more creases", ids=[], kind="edges")
         assert rep.omega is not None and rep.omega2 is not None
-        om1, om2 = np.asarray(rep.omega), np.asarray(rep.omega2)
-    h = float(step)
-    stop, message = "steps", f"reached max_steps = {max_steps}"
-    stop_ids: tuple[int, ...] = ()
-    rank_ref = None
-    prev_dir: NDArray[np.float64] | None = None
-    cur: Any = None
-    singular_retries = 0
-    for _ in range(int(max_steps)):
-        x = states[-1]
-        rho = ref[var] + x
-        if om2 is not None:          # leave the flat singular point to second order
-            base_dir, remaining = om1, np.inf
+        self.om1, self.om2 = np.asarray(rep.omega), np.asarray(rep.omega2)
+
+    def _end(self, stop: str, message: str, ids: Sequence[int] = ()) -> bool:
+        self.stop, self.message = stop, message
+        self.stop_ids = tuple(int(i) for i in ids)
+        return False
+
+    def _direction(self, x: NDArray[np.float64]
+                   ) -> tuple[NDArray[np.float64], float] | None:
+        """Unit (∞-norm) step direction and the remaining target gap; None at a stop."""
+        if self.om2 is not None:          # leave the singular point to second order
+            assert self.om1 is not None
+            return self.om1, np.inf
+        if self.cur is None:
+            self.cur = _svd_full(self.cons.evaluate(x)[1])   # type: ignore[arg-type]
+        base_dir, gnorm = self.goal.direction(x, self.cur[1])
+        nd = float(np.abs(base_dir).max()) if base_dir.size else 0.0
+        tgt = self.goal.tgt
+        if tgt is not None:
+            gap = np.where(np.isnan(tgt), 0.0, tgt - (self.ref + x))
+            remaining = float(np.abs(gap).max())
+            if remaining <= 1e-6:
+                self._end("target", "the target state is reached")
+                return None
+            if nd <= 1e-9 * max(gnorm, 1e-300) or (
+                    self.prev_dir is not None and float(base_dir @ self.prev_dir) < 0):
+                self._end("unreachable",
+                          f"the target cannot be reached: the mechanism's motion is "
+                          f"orthogonal to it here (closest reachable state, largest "
+                          f"remaining fold-angle gap {np.degrees(remaining):.3g}°)")
+                return None
         else:
-            if cur is None:
-                cur = _svd_full(cons.evaluate(x)[1])   # type: ignore[arg-type]
-            N = cur[1]
-            base_dir, gnorm = drive_dir(x, N)
-            nd = float(np.abs(base_dir).max()) if base_dir.size else 0.0
-            if tgt is not None:
-                gap = np.where(np.isnan(tgt), 0.0, tgt - rho)
-                remaining = float(np.abs(gap).max())
-                if remaining <= 1e-6:
-                    stop, message = "target", "the target state is reached"
-                    break
-                if nd <= 1e-9 * max(gnorm, 1e-300) or (
-                        prev_dir is not None and float(base_dir @ prev_dir) < 0):
-                    stop = "unreachable"
-                    message = (f"the target cannot be reached: the mechanism's motion is "
-                               f"orthogonal to it here (closest reachable state, largest "
-                               f"remaining fold-angle gap {np.degrees(remaining):.3g}°)")
-                    break
-            else:
-                remaining = np.inf
-                if nd <= 1e-9 * max(gnorm, 1e-300):
-                    stop = "unreachable"
-                    message = "the driving creases cannot move any further (locked)"
-                    break
-            base_dir = base_dir / nd
-        accepted = False
-        while h >= min_step:
+            remaining = np.inf
+            if nd <= 1e-9 * max(gnorm, 1e-300):
+                self._end("unreachable", "the driving creases cannot move any further (locked)")
+                return None
+        return base_dir / nd, remaining
+
+    def _predict_correct(self, x: NDArray[np.float64], base_dir: NDArray[np.float64],
+                         remaining: float) -> tuple[NDArray[np.float64], float] | None:
+        """One step along ``base_dir`` (halved until Newton closes); None when it fails."""
+        rho = self.ref + x
+        om2 = self.om2
+        while self.h >= self.min_step:
+            h = self.h
             hs = min(h, remaining) if np.isfinite(remaining) else h
             dlt = hs * base_dir + (0.5 * hs * hs * om2 if om2 is not None else 0.0)
             # do not fold past ±π: shorten the step to land on it
-            nxt = rho + dlt
-            over = np.abs(nxt) > np.pi
+            over = np.abs(rho + dlt) > np.pi
             if over.any():
                 frac = np.min((np.pi * np.sign(dlt[over]) - rho[over]) / dlt[over])
                 dlt = dlt * max(frac, 0.0)
-            xn, ok, err = _newton(cons, x + dlt, tol, 12,
-                                  cur[4] if cur is not None and om2 is None else None)
+            pinv = self.cur[4] if self.cur is not None and om2 is None else None
+            xn, ok, err = _newton(self.cons, x + dlt, self.tol, 12, pinv)
             if ok:
-                accepted = True
-                break
-            h *= 0.5
-        if not accepted and om2 is None and singular_retries < 3:
-            # a singular state on the way (parts of the pattern still flat, a branch
-            # point): leave it to second order like the flat start
-            singular_retries += 1
-            rep = _flex_at(cons, respect_assignment, pre[var], 4, seed + singular_retries, x)
-            if rep.foldable:
-                assert rep.omega is not None and rep.omega2 is not None
-                om1, om2 = np.asarray(rep.omega), np.asarray(rep.omega2)
-                h = float(step)
-                continue
-        if not accepted:
-            stop = "stalled"
-            message = (f"Newton does not return to the constraint manifold even for steps of "
-                       f"{min_step:g} rad (a lock or a singular state)")
-            break
-        rho_n = ref[var] + xn
-        if respect_assignment:
-            wrong = np.nonzero(signs * rho_n < -1e-4)[0]
+                return xn, err
+            self.h *= 0.5
+        return None
+
+    def _accept(self, xn: NDArray[np.float64], err: float,
+                base_dir: NDArray[np.float64]) -> bool:
+        """The stop tests of a closed step; records it. False when the path ends."""
+        var = self.var
+        rho_n = self.ref + xn
+        if self.respect_assignment:
+            wrong = np.nonzero(self.signs * rho_n < -1e-4)[0]
             if wrong.size:
-                stop = "assignment"
                 ids = var[wrong].tolist()
-                message = (f"creases {format_ids(ids)} would fold against their mountain/valley "
-                           "assignment")
-                stop_ids = tuple(int(i) for i in ids)
-                break
-        nxt_svd = _svd_full(cons.evaluate(xn)[1])   # type: ignore[arg-type]
+                return self._end("assignment", f"creases {format_ids(ids)} would fold against "
+                                 "their mountain/valley assignment", ids)
+        nxt_svd = _svd_full(self.cons.evaluate(xn)[1])   # type: ignore[arg-type]
         rk_n = nxt_svd[0]
-        xpos = tree.positions(cons.full_delta(xn))
-        if collider is not None:
-            hit = collider.first_collision(xpos)
+        if self.collider is not None:
+            hit = self.collider.first_collision(self.tree.positions(self.cons.full_delta(xn)))
             if hit is not None:
-                stop, stop_ids = "collision", hit
-                message = f"facets {hit[0]} and {hit[1]} would intersect"
-                break
-        if om2 is None and rank_ref is not None and stop_at_bifurcation and rk_n < rank_ref:
-            states.append(xn)
-            ranks.append(rk_n)
-            clos.append(err)
-            stop = "bifurcation"
-            message = (f"the rank of the closure Jacobian drops from {rank_ref} to {rk_n} "
-                       "(a bifurcation point: several folding modes meet)")
-            break
-        if om2 is None:
-            prev_dir = base_dir
-        rank_ref = rk_n
-        om2 = None
-        cur = nxt_svd
-        states.append(xn)
-        ranks.append(rk_n)
-        clos.append(err)
-        h = min(float(step), 1.5 * h)
-        if np.any(np.abs(rho_n) >= np.pi - 1e-9):
-            e = var[np.abs(rho_n) >= np.pi - 1e-9].tolist()
-            stop, stop_ids = "flat-folded", tuple(int(i) for i in e)
-            message = f"creases {format_ids(e)} are folded flat (|ρ| = 180°)"
-            break
-    S = np.asarray(states)
-    angles = ref[None, :] + np.stack([cons.full_delta(s) for s in S])
-    pos = np.stack([tree.positions(cons.full_delta(s)) for s in S])
-    return FoldPath(mesh, readonly(angles), readonly(pos), readonly(np.asarray(clos)),
-                    readonly(np.asarray(ranks, dtype=np.int64)), readonly(var), stop, message,
-                    tuple(stop_ids))
+                return self._end("collision", f"facets {hit[0]} and {hit[1]} would intersect",
+                                 hit)
+        self.states.append(xn)
+        self.ranks.append(rk_n)
+        self.clos.append(err)
+        if (self.om2 is None and self.rank_ref is not None and self.stop_at_bifurcation
+                and rk_n < self.rank_ref):
+            return self._end("bifurcation", f"the rank of the closure Jacobian drops from "
+                             f"{self.rank_ref} to {rk_n} (a bifurcation point: several "
+                             "folding modes meet)")
+        if self.om2 is None:
+            self.prev_dir = base_dir
+        self.rank_ref = rk_n
+        self.om2 = None
+        self.cur = nxt_svd
+        self.h = min(self.step, 1.5 * self.h)
+        flat = np.abs(rho_n) >= np.pi - 1e-9
+        if np.any(flat):
+            e = var[flat].tolist()
+            return self._end("flat-folded", f"creases {format_ids(e)} are folded flat "
+                             "(|ρ| = 180°)", e)
+        return True
+
+    def run(self, max_steps: int, seed: int) -> None:
+        """Step until a stop test ends the path or ``max_steps`` steps are made."""
+        self.message = f"reached max_steps = {max_steps}"
+        singular_retries = 0
+        for _ in range(max_steps):
+            x = self.states[-1]
+            d = self._direction(x)
+            if d is None:
+                return
+            base_dir, remaining = d
+            res = self._predict_correct(x, base_dir, remaining)
+            if res is None and self.om2 is None and singular_retries < 3:
+                # a singular state on the way (parts of the pattern still flat, a branch
+                # point): leave it to second order like the flat start
+                singular_retries += 1
+                rep = _flex_at(self.cons, self.respect_assignment, self.goal.preferred(), 4,
+                               seed + singular_retries, x)
+                if rep.foldable:
+                    assert rep.omega is not None and rep.omega2 is not None
+                    self.om1, self.om2 = np.asarray(rep.omega), np.asarray(rep.omega2)
+                    self.h = self.step
+                    continue
+            if res is None:
+                self._end("stalled", f"Newton does not return to the constraint manifold "
+                          f"even for steps of {self.min_step:g} rad (a lock or a singular "
+                          "state)")
+                return
+            if not self._accept(res[0], res[1], base_dir):
+                return
+
+    def path(self) -> FoldPath:
+        """The recorded states as an immutable :class:`FoldPath`."""
+        S = np.asarray(self.states)
+        full = np.stack([self.cons.full_delta(s) for s in S])
+        angles = self.mesh.reference_fold_angles[None, :] + full
+        pos = np.stack([self.tree.positions(d) for d in full])
+        return FoldPath(self.mesh, readonly(angles), readonly(pos),
+                        readonly(np.asarray(self.clos)),
+                        readonly(np.asarray(self.ranks, dtype=np.int64)), readonly(self.var),
+                        self.stop, self.message, self.stop_ids)
 
 
 def motion_for(mesh: CreaseMesh, **kw: Any) -> Any:
