@@ -258,7 +258,8 @@ def _cmd_check(args: argparse.Namespace) -> int:
     data: dict[str, Any]
     if target.lower().endswith(CREASE_SUFFIXES) or target.startswith("generate:"):
         from fabkit import origami
-        from fabkit.run.pipeline import conditions_dict, crease_from_spec
+        from fabkit.run.origami import conditions_dict
+        from fabkit.run.pipeline import crease_from_spec
         cm = (crease_from_spec(target[9:], require_sizes=False)
               if target.startswith("generate:")
               else origami.load(target))

@@ -31,13 +31,13 @@ def run_gridshell(job: Any, od: Any, stage: Any) -> tuple[dict[str, Any], list[A
     from fabkit._util.fileio import atomic_write
     from fabkit.exporters.gridshell import gridshell_preview, write_gridshell_dxf
     from fabkit.exporters.step import write_step
-    from fabkit.exporters.svg import write_svg
     from fabkit.fabrication.checks import check_sheets
     from fabkit.fabrication.gridshell import crossings_csv, plank_parts, split_plank
     from fabkit.fabrication.layout import layout, layout_summary
     from fabkit.geometry.units import mm_per
     from fabkit.patterns.network import geodesic_network
     from fabkit.run.pipeline import surface_in_mm
+    from fabkit.run.sheets import write_sheets
     from fabkit.strips.mechanics import get_material
 
     gs = job.gridshell
@@ -101,17 +101,8 @@ def run_gridshell(job: Any, od: Any, stage: Any) -> tuple[dict[str, Any], list[A
     with stage("export"):
         with atomic_write(od.path("crossings.csv"), "w") as f:
             f.write(crossings_csv(net))
-        for s in sheets:
-            if "dxf" in fmts:
-                write_gridshell_dxf(s, od.path(f"sheets/sheet_{s.index + 1:02d}.dxf"))
-            if "svg" in fmts:
-                write_svg(s, od.path(f"sheets/sheet_{s.index + 1:02d}.svg"),
-                          profile=job.outputs.svg_profile)
-            if "png" in fmts:
-                from fabkit.exporters.preview import write_preview
-                name = f"sheets/sheet_{s.index + 1:02d}.png"
-                write_preview(s, od.path(name))
-                images.append((f"Sheet {s.index + 1}", name))
+        images += write_sheets(sheets, od, fmts, profile=job.outputs.svg_profile,
+                               dxf=write_gridshell_dxf)
         strips = [p.strip for p in fit]
         if "step" in fmts:
             from fabkit.fabrication.checks import check_solids

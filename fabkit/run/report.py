@@ -16,7 +16,7 @@ from typing import Any
 from fabkit._util.fileio import sha256_file
 from fabkit._util.jsonable import to_jsonable
 
-__all__ = ["criteria_rows", "file_entry", "to_jsonable", "write_html", "write_index",
+__all__ = ["criteria_rows", "file_entry", "scalars", "to_jsonable", "write_html", "write_index",
            "write_json"]
 
 
@@ -24,6 +24,13 @@ def file_entry(path: Path, root: Path) -> dict[str, Any]:
     """Name (relative to ``root``), size and checksum of a written file."""
     return {"path": path.relative_to(root).as_posix(), "bytes": path.stat().st_size,
             "sha256": sha256_file(path)}
+
+
+def scalars(d: Any) -> dict[str, Any]:
+    """The scalar entries of a metrics dict (numbers, strings, booleans, None)."""
+    if not isinstance(d, dict):
+        return {}
+    return {k: v for k, v in d.items() if isinstance(v, int | float | str | bool) or v is None}
 
 
 def write_json(report: dict[str, Any], path: Path) -> None:
