@@ -152,67 +152,13 @@ class CreaseMesh:
                  edges_kind: Any = None, edges_fold_angle: ArrayLike | None = None,
                  units: str = "mm", fields: dict[str, Any] | None = None,
                  frames: list[dict[str, Any]] | None = None) -> None:
-        if _ragged(vertices_coords):
-            raise InvalidInput("vertices_coords rows must all have 2 or all have 3 coordinates")
-        try:
-            v = np.asarray(vertices_coords, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise InvalidInput(f"vertices_coords must be rows of 2 or 3 numbers: {exc}") from None
-        if v.ndim != 2 or v.shape[1] not in (2, 3):
-            raise InvalidInput(f"vertices_coords must have shape (n, 2) or (n, 3), got {v.shape}")
-        self.dim = int(v.shape[1])
-        coords = as_float_array(v, (-1, self.dim), "vertices_coords")
-        if self.dim == 2:
-            coords = np.column_stack([coords, np.zeros(len(coords))])
-        if len(coords) < 3:
-            raise InvalidInput(f"a crease mesh needs at least 3 vertices, got {len(coords)}")
+        coords, self.dim = _coords_of(vertices_coords)
         n = len(coords)
-        if _ragged(edges_vertices):
-            raise InvalidInput("edges_vertices rows must all be vertex pairs [u, v]")
-        try:
-            ev = np.asarray(edges_vertices)
-        except (TypeError, ValueError) as exc:
-            raise InvalidInput(f"edges_vertices must be vertex pairs [u, v]: {exc}") from None
-        if ev.dtype == object or ev.dtype.kind in "USb":
-            raise InvalidInput(f"edges_vertices must hold integer vertex indices, got "
-                               f"{ev.dtype} values")
-        if ev.size == 0:
-            raise InvalidInput("edges_vertices is empty; a crease mesh needs edges")
-        if ev.dtype.kind == "f" and not np.all(np.abs(ev[np.isfinite(ev)]) <= 2.0 ** 53):
-            raise InvalidInput("edges_vertices holds numbers far outside any vertex index")
-        if ev.ndim != 2 or ev.shape[1] != 2:
-            raise InvalidInput(f"edges_vertices must have shape (m, 2), got {ev.shape}")
-        ev = check_indices(ev, n, "edges_vertices", "vertices")
-        loops = np.nonzero(ev[:, 0] == ev[:, 1])[0]
-        if loops.size:
-            raise InvalidInput(f"edges_vertices rows {format_ids(loops.tolist())} join a vertex "
-                               "to itself; remove them", ids=loops.tolist(), kind="edges")
-        key = np.sort(ev, axis=1)
-        _, first, counts = np.unique(key[:, 0] * n + key[:, 1], return_index=True,
-                                     return_counts=True)
-        if (counts > 1).any():
-            dup = sorted(first[counts > 1].tolist())
-            raise InvalidInput(f"edges {format_ids(dup)} are listed more than once in "
-                               "edges_vertices; remove the duplicates", ids=dup, kind="edges")
+        ev = _edges_of(edges_vertices, n)
         m = len(ev)
         asg = _assignments(edges_assignment, m)
         kinds = _kinds(edges_kind, asg)
-        if edges_fold_angle is None:
-            fa = np.full(m, np.nan)
-        else:
-            try:
-                fa = np.asarray([np.nan if x is None else x for x in np.asarray(
-                    edges_fold_angle, dtype=object).ravel()], dtype=np.float64)
-            except (TypeError, ValueError):
-                raise InvalidInput("edges_fold_angle must hold one number (or null) per "
-                                   "edge") from None
-            if fa.shape != (m,):
-                raise InvalidInput(f"edges_fold_angle must have one entry per edge ({m}), "
-                                   f"got {fa.shape[0]}")
-            if np.isinf(fa).any():
-                bad = np.nonzero(np.isinf(fa))[0].tolist()
-                raise InvalidInput(f"edges_fold_angle is infinite on edges {format_ids(bad)}",
-                                   ids=bad, kind="edges")
+        fa = _fold_angles_of(edges_fold_angle, m)
         if not isinstance(units, str) or not units:
             raise InvalidInput(f"units must be a non-empty string such as 'mm', got {units!r}")
         self.units = units
@@ -781,6 +727,77 @@ def _ragged(a: Any) -> bool:
         lens.add(len(r))
     return len(lens) > 1
 
+
+
+def _coords_of(vertices_coords: ArrayLike) -> tuple[NDArray[np.float64], int]:
+    """(n, 3) vertex coordinates (2D patterns get z = 0) and the input's dimension."""
+    if _ragged(vertices_coords):
+        raise InvalidInput("vertices_coords rows must all have 2 or all have 3 coordinates")
+    try:
+        v = np.asarray(vertices_coords, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInput(f"vertices_coords must be rows of 2 or 3 numbers: {exc}") from None
+    if v.ndim != 2 or v.shape[1] not in (2, 3):
+        raise InvalidInput(f"vertices_coords must have shape (n, 2) or (n, 3), got {v.shape}")
+    dim = int(v.shape[1])
+    coords = as_float_array(v, (-1, dim), "vertices_coords")
+    if dim == 2:
+        coords = np.column_stack([coords, np.zeros(len(coords))])
+    if len(coords) < 3:
+        raise InvalidInput(f"a crease mesh needs at least 3 vertices, got {len(coords)}")
+    return coords, dim
+
+
+def _edges_of(edges_vertices: ArrayLike, n: int) -> NDArray[np.int64]:
+    """(m, 2) vertex indices of the edges: integers in range, no loops, no duplicates."""
+    if _ragged(edges_vertices):
+        raise InvalidInput("edges_vertices rows must all be vertex pairs [u, v]")
+    try:
+        ev = np.asarray(edges_vertices)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInput(f"edges_vertices must be vertex pairs [u, v]: {exc}") from None
+    if ev.dtype == object or ev.dtype.kind in "USb":
+        raise InvalidInput(f"edges_vertices must hold integer vertex indices, got "
+                           f"{ev.dtype} values")
+    if ev.size == 0:
+        raise InvalidInput("edges_vertices is empty; a crease mesh needs edges")
+    if ev.dtype.kind == "f" and not np.all(np.abs(ev[np.isfinite(ev)]) <= 2.0 ** 53):
+        raise InvalidInput("edges_vertices holds numbers far outside any vertex index")
+    if ev.ndim != 2 or ev.shape[1] != 2:
+        raise InvalidInput(f"edges_vertices must have shape (m, 2), got {ev.shape}")
+    ev = check_indices(ev, n, "edges_vertices", "vertices")
+    loops = np.nonzero(ev[:, 0] == ev[:, 1])[0]
+    if loops.size:
+        raise InvalidInput(f"edges_vertices rows {format_ids(loops.tolist())} join a vertex "
+                           "to itself; remove them", ids=loops.tolist(), kind="edges")
+    key = np.sort(ev, axis=1)
+    _, first, counts = np.unique(key[:, 0] * n + key[:, 1], return_index=True,
+                                 return_counts=True)
+    if (counts > 1).any():
+        dup = sorted(first[counts > 1].tolist())
+        raise InvalidInput(f"edges {format_ids(dup)} are listed more than once in "
+                           "edges_vertices; remove the duplicates", ids=dup, kind="edges")
+    return np.asarray(ev, dtype=np.int64)
+
+
+def _fold_angles_of(edges_fold_angle: ArrayLike | None, m: int) -> NDArray[np.float64]:
+    """(m,) FOLD target fold angles (NaN where unknown; None entries are unknown)."""
+    if edges_fold_angle is None:
+        return np.full(m, np.nan)
+    try:
+        fa = np.asarray([np.nan if x is None else x for x in np.asarray(
+            edges_fold_angle, dtype=object).ravel()], dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InvalidInput("edges_fold_angle must hold one number (or null) per "
+                           "edge") from None
+    if fa.shape != (m,):
+        raise InvalidInput(f"edges_fold_angle must have one entry per edge ({m}), "
+                           f"got {fa.shape[0]}")
+    if np.isinf(fa).any():
+        bad = np.nonzero(np.isinf(fa))[0].tolist()
+        raise InvalidInput(f"edges_fold_angle is infinite on edges {format_ids(bad)}",
+                           ids=bad, kind="edges")
+    return fa
 
 def _assignments(asg: Any, m: int) -> NDArray[np.str_]:
     if asg is None:

@@ -25,7 +25,7 @@ holes of a cylinder).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -187,7 +187,7 @@ class Motion:
 
     def __init__(self, mesh: CreaseMesh, root: int | None = None,
                  angle_tol: float = 1e-4) -> None:
-        from fabkit.origami.conditions import check_conditions, vertex_ratios
+        from fabkit.origami.conditions import vertex_ratios
         self.mesh = mesh
         m = mesh.n_edges
         self._fold = mesh.fold_edges
@@ -206,33 +206,7 @@ class Motion:
         meas[~is_fold] = 0.0
         self.reference_measured = meas
         vs, es, _ = mesh.stars4
-        # flat ('F') edges are not foldlines: the degree counts fold edges only
-        bad_deg = [s.vertex for s in mesh.fold_stars if s.degree != 4
-                   and bool(is_fold[s.edges].any())]
-        if bad_deg:
-            raise NotAdmissible(
-                f"interior vertices {format_ids(bad_deg)} have degree other than 4; the "
-                "one-DOF motion of Eq. 3 needs a 4-valent (BDFFPQ) mesh", ids=bad_deg,
-                kind="vertices")
-        cond = check_conditions(mesh, tol=angle_tol)
-        kinds = cond.kinds
-        bad = [int(v) for v, k in zip(vs, kinds) if k == "invalid"]
-        if bad:
-            raise NotAdmissible(
-                f"vertices {format_ids(bad)} are neither 4FL, 4CFL nor 2FL+2CFL with opposite "
-                "pairs of equal kind; fix edges_kind", ids=bad, kind="vertices")
-        res = np.maximum(cond.developability, cond.flat_foldability) if len(vs) else np.zeros(0)
-        bad = vs[res > angle_tol]
-        if bad.size:
-            i = int(np.argmax(res))
-            raise NotAdmissible(
-                f"vertices {format_ids(bad.tolist())} are not developable and flat-foldable "
-                f"(Eqs. 6-7; worst residual {res[i]:.3e} rad at vertex {int(vs[i])}, "
-                f"tolerance {angle_tol:g} rad), so Eq. 2 does not hold there; correct the "
-                "sector angles or project the pattern with the design solver",
-                ids=bad.tolist(), kind="vertices")
-        # the relations can only be as exact as the pattern obeys its own conditions
-        self.rtol = max(_REL, 100.0 * float(res.max())) if res.size else _REL
+        kinds = self._admissible_vertices(vs, is_fold, angle_tol)
         meas_signed = meas
         if mesh.is_flat and np.any(asg_sign[self._fold] == 0) and len(vs):
             asg_sign = self._resolve_unassigned(vs, es, kinds, meas, asg_sign)
@@ -252,30 +226,7 @@ class Motion:
         signs[~is_fold] = 0.0
         comp = _edge_components(m, es, self._fold)
         if flat_ref:
-            mag = self._propagate(vs, es, ratios, comp)
-            unknown = self._fold[(signs[self._fold] == 0) & (mag[self._fold] > 0)]
-            if unknown.size:
-                raise NotAdmissible(
-                    f"fold edges {format_ids(unknown.tolist())} are unassigned ('U') in a flat "
-                    "crease pattern; assign mountain (M) or valley (V)", ids=unknown.tolist(),
-                    kind="edges")
-            # which flat state: developed (all measured 0) or flat-folded (all pi)
-            dev = np.abs(meas[self._fold]) < 1e-6
-            self._ref_t_per_comp = {}
-            for c in np.unique(comp[self._fold]):
-                sel = comp[self._fold] == c
-                if dev[sel].all():
-                    self._ref_t_per_comp[int(c)] = 0.0
-                elif (~dev[sel]).all():
-                    self._ref_t_per_comp[int(c)] = np.pi
-                else:
-                    e_bad = self._fold[sel][dev[sel] != dev[sel][0]].tolist()
-                    raise NotAdmissible(
-                        "a flat reference state must be the developed state (FL at 0, CFL at "
-                        "±π) or the flat-folded state (FL at ±π, CFL at 0); edges "
-                        f"{format_ids(e_bad)} are not", ids=e_bad, kind="edges")
-            k = signs * mag
-            t_ref = min(self._ref_t_per_comp.values()) if self._ref_t_per_comp else 0.0
+            k, t_ref = self._flat_reference_rates(vs, es, ratios, comp, signs, meas)
         else:
             k, t_ref = self._from_state(tan_ref, signs, comp)
             self._check_reference(vs, es, ratios, k)
@@ -284,7 +235,77 @@ class Motion:
         self.t_reference = float(t_ref)
         self._root = root
         self._tree()
-        # every vertex fan must close along the motion (signs of the assignment, Eq. 10)
+        self._check_fans(flat_ref)
+        self._check_holes()
+
+    def _admissible_vertices(self, vs: NDArray[np.int64], is_fold: NDArray[np.bool_],
+                             angle_tol: float) -> Any:
+        """Refuse vertices Eq. 3 cannot drive (degree ≠ 4, invalid kinds, not developable
+        and flat-foldable); set the relative tolerance; the vertex kinds."""
+        from fabkit.origami.conditions import check_conditions
+        mesh = self.mesh
+        # flat ('F') edges are not foldlines: the degree counts fold edges only
+        bad_deg = [s.vertex for s in mesh.fold_stars if s.degree != 4
+                   and bool(is_fold[s.edges].any())]
+        if bad_deg:
+            raise NotAdmissible(
+                f"interior vertices {format_ids(bad_deg)} have degree other than 4; the "
+                "one-DOF motion of Eq. 3 needs a 4-valent (BDFFPQ) mesh", ids=bad_deg,
+                kind="vertices")
+        cond = check_conditions(mesh, tol=angle_tol)
+        kinds = cond.kinds
+        bad = [int(v) for v, k in zip(vs, kinds) if k == "invalid"]
+        if bad:
+            raise NotAdmissible(
+                f"vertices {format_ids(bad)} are neither 4FL, 4CFL nor 2FL+2CFL with opposite "
+                "pairs of equal kind; fix edges_kind", ids=bad, kind="vertices")
+        res = np.maximum(cond.developability, cond.flat_foldability) if len(vs) else np.zeros(0)
+        bad_v = vs[res > angle_tol]
+        if bad_v.size:
+            i = int(np.argmax(res))
+            raise NotAdmissible(
+                f"vertices {format_ids(bad_v.tolist())} are not developable and flat-foldable "
+                f"(Eqs. 6-7; worst residual {res[i]:.3e} rad at vertex {int(vs[i])}, "
+                f"tolerance {angle_tol:g} rad), so Eq. 2 does not hold there; correct the "
+                "sector angles or project the pattern with the design solver",
+                ids=bad_v.tolist(), kind="vertices")
+        # the relations can only be as exact as the pattern obeys its own conditions
+        self.rtol = max(_REL, 100.0 * float(res.max())) if res.size else _REL
+        return kinds
+
+    def _flat_reference_rates(self, vs: NDArray[np.int64], es: NDArray[np.int64],
+                              ratios: Any, comp: NDArray[np.int64], signs: NDArray[np.float64],
+                              meas: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
+        """Rates and reference parameter of a flat reference state (developed or
+        flat-folded, per edge component)."""
+        mag = self._propagate(vs, es, ratios, comp)
+        unknown = self._fold[(signs[self._fold] == 0) & (mag[self._fold] > 0)]
+        if unknown.size:
+            raise NotAdmissible(
+                f"fold edges {format_ids(unknown.tolist())} are unassigned ('U') in a flat "
+                "crease pattern; assign mountain (M) or valley (V)", ids=unknown.tolist(),
+                kind="edges")
+        # which flat state: developed (all measured 0) or flat-folded (all pi)
+        dev = np.abs(meas[self._fold]) < 1e-6
+        self._ref_t_per_comp = {}
+        for c in np.unique(comp[self._fold]):
+            sel = comp[self._fold] == c
+            if dev[sel].all():
+                self._ref_t_per_comp[int(c)] = 0.0
+            elif (~dev[sel]).all():
+                self._ref_t_per_comp[int(c)] = np.pi
+            else:
+                e_bad = self._fold[sel][dev[sel] != dev[sel][0]].tolist()
+                raise NotAdmissible(
+                    "a flat reference state must be the developed state (FL at 0, CFL at "
+                    "±π) or the flat-folded state (FL at ±π, CFL at 0); edges "
+                    f"{format_ids(e_bad)} are not", ids=e_bad, kind="edges")
+        k = signs * mag
+        t_ref = min(self._ref_t_per_comp.values()) if self._ref_t_per_comp else 0.0
+        return k, t_ref
+
+    def _check_fans(self, flat_ref: bool) -> None:
+        """Every vertex fan must close along the motion with its assignment (Eq. 10)."""
         rep = self.closure(0.5 * np.pi if not flat_ref else 0.37 * np.pi, vertices_only=True)
         tol_c = max(1e-7, self.rtol)
         rr = getattr(self, "reference_relation_residuals", None)
@@ -298,7 +319,6 @@ class Motion:
                 f"mountain/valley assignment (loop closure residual {worst[1]:.2e} at vertex "
                 f"{worst[0]}); for a flat-foldable vertex the lone crease of the other sign "
                 "must lie between the two smaller sectors", ids=badv.tolist(), kind="vertices")
-        self._check_holes()
 
     #: Largest loop residual (Eq. 10, dimensionless) accepted around a hole; a symmetric
     #: cylinder closes to ~1e-12 and a design with a rigid strip to the solver's Newton
