@@ -34,6 +34,18 @@ DESIGN_T = 1.0
 #: Largest vertex move of one drag update, as a fraction of the model diagonal;
 #: longer cursor moves are split into several solver steps.
 MAX_STEP = 0.02
+#: Normal error accepted in the Eq. 9 solve of a drag update (``project`` mode), as a
+#: fraction of the cursor move. The tangent part of ``Δx0 − Jᵀ y`` is exact for any
+#: ``y`` (tests/test_design_fast.py); the error ``Jᵀ δy`` lies in the normal space and
+#: the Newton correction of the same update removes it, moving the end point by a
+#: normal vector of order ``error × step × curvature`` (1e-3 of the second-order part
+#: Newton adds anyway). The vertex advance computed from the move is off by at most
+#: this fraction of ``|d|² / (Δx_k · d)``; the next update corrects it (the target is
+#: the absolute cursor position). The solver's own default (1e-6) is for scripts.
+DRAG_NORMAL_ATOL = 1e-3
+#: The previous update's Newton correction predicts this one's (scaled by the squared
+#: step ratio, as a second-order term) while the drag direction is this close.
+PREDICT_COS = 0.9
 
 
 def load_design(path: str | os.PathLike[str] | None = None, generate: str | None = None,
@@ -127,6 +139,8 @@ class StudioSession:
         self._cm_cache: tuple[int, Any] | None = None
         self.analysis = _Analysis()
         self.message = ""
+        #: (vertex, step, Newton correction) of the last drag update, for the predictor
+        self._last_drag: tuple[int, NDArray[np.float64], NDArray[np.float64]] | None = None
         self._build(np.asarray(X, dtype=np.float64), check=True)
         self.diagonal = float(np.linalg.norm(np.ptp(self.solver.X, axis=0))) or 1.0
 
@@ -148,6 +162,7 @@ class StudioSession:
         if not check and np.abs(solver.residual()).max() > solver.tol:
             solver.repair()
         self.solver = solver
+        self._last_drag = None
 
     # ------------------------------------------------------------------ history
     def _snapshot(self) -> _Snapshot:
@@ -232,7 +247,8 @@ class StudioSession:
                     else:
                         dx0 = np.zeros((n, 3))
                         dx0[k] = d
-                        dx = s.project(dx0, rtol=PROJECT_RTOL, normal_atol=NORMAL_ATOL)
+                        dx = s.project(dx0, rtol=PROJECT_RTOL,
+                                       normal_atol=max(NORMAL_ATOL, DRAG_NORMAL_ATOL))
                         along = float(dx[k] @ d)
                         if along <= 1e-12 * float(d @ d):
                             raise SolverError(f"vertex {k} cannot move in that direction "
@@ -241,9 +257,10 @@ class StudioSession:
                                    MAX_STEP * self.diagonal / max(float(np.abs(dx).max()),
                                                                   1e-300))
                         dx = dx * gain
-                    s._advance(dx)
+                    self._step(k, dx)
                     done += 1
             except (SolverError, GeometryError) as exc:
+                self._last_drag = None
                 self.message = (f"the drag is out of reach there: {exc}; the design stays at "
                                 "the last valid state")
                 if done:
@@ -252,6 +269,30 @@ class StudioSession:
             self.message = ""
             self._changed()
             return DragResult(True, done)
+
+    def _step(self, k: int, dx: NDArray[np.float64]) -> None:
+        """Move by the tangent ``dx`` and Newton back to ``c = 0`` (one drag step of ``k``).
+
+        Newton starts from ``X + dx + (|dx| / |dx'|)² n'`` where ``dx'`` and ``n'`` are
+        the step and Newton correction of the previous update of the same drag, when
+        both steps point the same way (cosine >= ``PREDICT_COS``): the correction is
+        the second-order part of the step, so this removes most of it before the
+        first iteration. Whatever the start, Newton ends on ``c = 0``; the start only
+        changes how many iterations it takes.
+        """
+        s = self.solver
+        x_old = s.X
+        start = dx
+        last = self._last_drag
+        if last is not None and last[0] == k:
+            h, h0 = float(np.linalg.norm(dx)), float(np.linalg.norm(last[1]))
+            if h > 0 and h0 > 0 and float(np.vdot(dx, last[1])) >= PREDICT_COS * h * h0:
+                start = dx + (h / h0) ** 2 * last[2]
+        x_new = s._advance(start)
+        corr = np.asarray(x_new - x_old - dx)
+        # a halved step (Newton failed on the full one) predicts nothing
+        ok = float(np.abs(corr).max()) < float(np.abs(dx).max())
+        self._last_drag = (k, dx, corr) if ok else None
 
     def toggle_pin(self, vertex: int) -> bool:
         """Pin / unpin ``vertex``; returns whether it is pinned now."""
@@ -352,6 +393,7 @@ class StudioSession:
                 raise InvalidInput(f"steps must be in 1..200, got {steps}")
             free = np.setdiff1d(np.arange(self.topo.n_vertices), sorted(self.pins))
             self.checkpoint()
+            self._last_drag = None
             try:
                 self.solver.run([TargetSurface(self.target, free, weight)], steps=int(steps))
             except (SolverError, GeometryError) as exc:
@@ -406,12 +448,18 @@ class StudioSession:
     def residuals(self) -> dict[str, float]:
         """max |c| per group of Eq. 8 (radians) and of the extra constraints."""
         with self.lock:
-            con = self.solver.constraints
-            c = con._evaluate(np.asarray(self.solver.X), jac=False, full=True)[0]
-            out = {k: (float(np.abs(c[sl]).max()) if sl.stop > sl.start else 0.0)
-                   for k, sl in con.slices.items()}
-            out["max"] = float(np.abs(self.solver.residual()).max())
-            return out
+            return self._residuals()[1]
+
+    def _residuals(self) -> tuple[float, dict[str, float]]:
+        """max |c| of the solver's rows and per group, from one evaluation of c."""
+        con = self.solver.constraints
+        c = con._evaluate(np.asarray(self.solver.X), jac=False, full=True)[0]
+        out = {k: (float(np.abs(c[sl]).max()) if sl.stop > sl.start else 0.0)
+               for k, sl in con.slices.items()}
+        # the solver's residual leaves out the rows it dropped as redundant
+        act = c if con.active is None else c[con.active]
+        out["max"] = float(np.abs(act).max()) if act.size else 0.0
+        return out["max"], out
 
     def flat_views(self) -> dict[str, Any]:
         """2D coordinates of the developed (t = 0) and flat-folded (t = π) states."""
@@ -430,10 +478,10 @@ class StudioSession:
         """The JSON the page draws (``vertices`` = the design state, ``residual`` = max |c|)."""
         with self.lock:
             X = np.asarray(self.solver.X)
+            res, groups = self._residuals()
             out: dict[str, Any] = {
                 "version": self.version, "vertices": X.tolist(),
-                "residual": float(np.abs(self.solver.residual()).max()),
-                "residuals": self.residuals(), "pins": sorted(self.pins),
+                "residual": res, "residuals": groups, "pins": sorted(self.pins),
                 "planes": [list(p[0]) for p in self.planes], "rigid": self.rigid,
                 "can_undo": bool(self.undo_stack), "can_redo": bool(self.redo_stack),
                 "message": self.message, "units": self.units,
