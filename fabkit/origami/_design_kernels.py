@@ -28,21 +28,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["values_kernel"]
+from fabkit._util.jit import njit_or_none
 
-_KERNEL: list[Any] = []
+__all__ = ["values_kernel"]
 
 
 def values_kernel() -> Any:
     """The jitted :func:`_values_kernel`, or None when numba is not installed."""
-    if not _KERNEL:
-        try:
-            import numba
-        except ImportError:  # optional dependency
-            _KERNEL.append(None)
-        else:
-            _KERNEL.append(numba.njit(cache=True, nogil=True)(_values_kernel))
-    return _KERNEL[0]
+    return njit_or_none(_values_kernel)
 
 
 def _values_kernel(x: NDArray[np.float64], cv: NDArray[np.int64], corners: NDArray[np.int64],
