@@ -8,8 +8,14 @@ then Newton–Raphson back to ``|c|∞ <= 1e-10``. Measured through the public A
   cursor move (``DesignSolver.step``);
 - ``DesignSolver.run([Drag(k, δ)], steps=1)`` — the least-norm valid move that takes
   the vertex along (``follow``);
-- ``StudioSession.drag`` — the studio's update (projection scaled to the cursor
-  distance, as the page sends it), when fabkit.studio is importable.
+- ``StudioSession.drag`` + the JSON of the light state — the studio's update
+  (projection scaled so the vertex advances by the cursor distance, as the page
+  sends it), in this process; the same with the settings before issue #23 (Eq. 9
+  solved to a normal error of 1e-6 of the move, Newton from the plain step) in the
+  same run;
+- ``POST /api/drag`` to a real ``fabkit studio`` server on 127.0.0.1 — the update end
+  to end (HTTP, JSON both ways): wall time per request at the client and the server
+  process's CPU time per update (from /proc), unless ``--no-http``.
 
 The peer is the dense ``numpy.linalg.pinv`` implementation a naive design tool would
 use (Δx = (I − J⁺J)Δx0, Newton with J⁺ recomputed per iteration), run in the same
@@ -69,19 +75,89 @@ def bench_solver(N: int, updates: int, follow: bool) -> tuple[dict[str, float], 
     return t, float(np.abs(s.residual()).max())
 
 
-def bench_session(N: int, updates: int) -> tuple[dict[str, float], float] | None:
+def bench_session(N: int, updates: int, before: bool = False
+                  ) -> tuple[dict[str, float], float] | None:
+    """The studio's drag update and the JSON the page gets back (``before``: the
+    tolerances of the update before issue #23, predictor off)."""
+    import json
     m, X = _mesh(N)
     try:
-        from fabkit.studio.session import StudioSession
-        s = StudioSession(m.with_coords(X))
+        import fabkit.studio.session as ss
+        s = ss.StudioSession(m.with_coords(X))
     except ImportError:  # an older fabkit (benchmarking the solver before the studio)
         return None
-    k = (N // 2) * (N + 1) + N // 2
-    x0 = np.array(s.solver.X[k])
-    step = 0.0005 * s.diagonal * _direction()
-    s.drag(k, x0 + step)
-    t = _time(lambda i: s.drag(k, x0 + (i + 2) * step), updates)
+    saved = (getattr(ss, "DRAG_NORMAL_ATOL", None), getattr(ss, "PREDICT_COS", None))
+    if before:
+        ss.DRAG_NORMAL_ATOL, ss.PREDICT_COS = 0.0, 2.0  # type: ignore[attr-defined]
+    try:
+        k = (N // 2) * (N + 1) + N // 2
+        x0 = np.array(s.solver.X[k])
+        step = 0.0005 * s.diagonal * _direction()
+        s.drag(k, x0 + step)
+
+        def update(i: int) -> None:
+            s.drag(k, x0 + (i + 2) * step)
+            json.dumps(s.state(full=False))
+        t = _time(update, updates)
+    finally:
+        if saved[0] is not None:
+            ss.DRAG_NORMAL_ATOL, ss.PREDICT_COS = saved  # type: ignore[attr-defined]
     return t, float(s.state(full=False)["residual"])
+
+
+def _proc_cpu(pid: int) -> float:
+    """CPU seconds (user + system) of process ``pid`` so far (Linux /proc)."""
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def bench_http(N: int, updates: int) -> tuple[dict[str, float], float] | None:
+    """``POST /api/drag`` to a ``fabkit studio`` process: the update end to end."""
+    import json
+    import re
+    import subprocess
+    import sys
+    import tempfile
+    import urllib.request
+    if not os.path.exists("/proc/self/stat"):
+        return None
+    spec = f"miura:rows={N},cols={N},a=10,b=10,alpha_deg=70"
+    with tempfile.TemporaryDirectory() as out:
+        proc = subprocess.Popen([sys.executable, "-m", "fabkit", "studio", "--generate", spec,
+                                 "--port", "0", "--no-browser", "--out", out],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            assert proc.stdout is not None
+            m = re.search(r"http://127\.0\.0\.1:\d+/", proc.stdout.readline())
+            if not m:
+                return None
+            url = m.group(0)
+
+            def call(path: str, body: dict | None = None) -> dict:
+                data = None if body is None else json.dumps(body).encode()
+                req = urllib.request.Request(url + path, data=data,
+                                             headers={"Content-Type": "application/json"})
+                with urllib.request.urlopen(req, timeout=600) as r:
+                    return json.loads(r.read())
+            st = call("api/state?light=1")
+            k = (N // 2) * (N + 1) + N // 2
+            X = np.asarray(st["vertices"])
+            x0 = X[k]
+            step = 0.0005 * float(np.linalg.norm(np.ptp(X, axis=0))) * _direction()
+            call("api/drag", {"vertex": k, "target": (x0 + step).tolist(), "begin": True})
+            wall, cpu, res = [], [], 0.0
+            for i in range(updates):
+                w, c = time.perf_counter(), _proc_cpu(proc.pid)
+                r = call("api/drag", {"vertex": k, "target": (x0 + (i + 2) * step).tolist()})
+                wall.append(time.perf_counter() - w)
+                cpu.append(_proc_cpu(proc.pid) - c)
+                res = max(res, float(r["residual"]))
+            # /proc ticks are 10 ms: the mean, not the median, of the server's CPU time
+            return {"wall": float(np.median(wall)), "cpu": float(np.mean(cpu))}, res
+        finally:
+            proc.terminate()
+            proc.wait(timeout=30)
 
 
 def bench_dense(N: int, tol: float = 1e-10) -> dict[str, float]:
@@ -114,6 +190,7 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=32, help="facets per side (default 32)")
     ap.add_argument("--updates", type=int, default=40)
     ap.add_argument("--no-dense", action="store_true", help="skip the dense pinv peer")
+    ap.add_argument("--no-http", action="store_true", help="skip the HTTP (server) rows")
     a = ap.parse_args()
     N = a.n
     print(f"Miura {N}×{N} facets, {(N + 1) ** 2} vertices; median of {a.updates} drag updates")
@@ -123,9 +200,14 @@ def main() -> None:
                            ("DesignSolver follow (least-norm tracking)",
                             bench_solver(N, a.updates, True))]:
         rows.append((name, t, res))
-    sess = bench_session(N, a.updates)
-    if sess is not None:
-        rows.append(("StudioSession.drag (studio update)", *sess))
+    for before in (True, False):
+        sess = bench_session(N, a.updates, before)
+        if sess is not None:
+            rows.append((("studio update, before #23" if before else "studio update")
+                         + " (+JSON)", *sess))
+    web = None if a.no_http else bench_http(N, a.updates)
+    if web is not None:
+        rows.append(("POST /api/drag (server cpu; wall at client)", *web))
     dense = None if a.no_dense else bench_dense(N)
     print(f"{'update':44s} {'ms wall':>8s} {'ms cpu':>8s} {'upd/s cpu':>9s} {'|c|':>9s}"
           + ("  vs dense pinv (cpu)" if dense else ""))
@@ -138,7 +220,12 @@ def main() -> None:
     if dense:
         print(f"{'dense pinv peer (one update)':44s} {1e3 * dense['wall']:8.1f} "
               f"{1e3 * dense['cpu']:8.1f} {1.0 / dense['cpu']:9.2f} {dense['residual']:9.1e}")
-    print("goal: >= 30 updates/s (<= 33 ms) at 32×32")
+    step = rows[0][1]["cpu"]
+    print("studio update / DesignSolver.step (cpu, same run): " + ", ".join(
+        f"{name.split(' (')[0]} {t['cpu'] / step:.2f}" for name, t, _ in rows[2:]))
+    print("goal: >= 30 updates/s (<= 33 ms) at 32×32 end to end; the step row moves the "
+          "vertex by its Eq. 9 share of the cursor move only (~4 % here), the studio rows by "
+          "the whole cursor move")
 
 
 if __name__ == "__main__":
