@@ -10,9 +10,8 @@ then Newton–Raphson back to ``|c|∞ <= 1e-10``. Measured through the public A
   the vertex along (``follow``);
 - ``StudioSession.drag`` + the JSON of the light state — the studio's update
   (projection scaled so the vertex advances by the cursor distance, as the page
-  sends it), in this process; the same with the settings before issue #23 (Eq. 9
-  solved to a normal error of 1e-6 of the move, Newton from the plain step) in the
-  same run;
+  sends it), in this process; the same with the setting before issue #23 (Eq. 9
+  solved to a normal error of 1e-6 of the move instead of 1e-3) in the same run;
 - ``POST /api/drag`` to a real ``fabkit studio`` server on 127.0.0.1 — the update end
   to end (HTTP, JSON both ways): wall time per request at the client and the server
   process's CPU time per update (from /proc), unless ``--no-http``.
@@ -78,7 +77,7 @@ def bench_solver(N: int, updates: int, follow: bool) -> tuple[dict[str, float], 
 def bench_session(N: int, updates: int, before: bool = False
                   ) -> tuple[dict[str, float], float] | None:
     """The studio's drag update and the JSON the page gets back (``before``: the
-    tolerances of the update before issue #23, predictor off)."""
+    Eq. 9 tolerance of the update before issue #23)."""
     import json
     m, X = _mesh(N)
     try:
@@ -86,9 +85,9 @@ def bench_session(N: int, updates: int, before: bool = False
         s = ss.StudioSession(m.with_coords(X))
     except ImportError:  # an older fabkit (benchmarking the solver before the studio)
         return None
-    saved = (getattr(ss, "DRAG_NORMAL_ATOL", None), getattr(ss, "PREDICT_COS", None))
+    saved = getattr(ss, "DRAG_NORMAL_ATOL", None)
     if before:
-        ss.DRAG_NORMAL_ATOL, ss.PREDICT_COS = 0.0, 2.0  # type: ignore[attr-defined]
+        ss.DRAG_NORMAL_ATOL = 0.0  # type: ignore[attr-defined]  # the solver's 1e-6
     try:
         k = (N // 2) * (N + 1) + N // 2
         x0 = np.array(s.solver.X[k])
@@ -100,8 +99,8 @@ def bench_session(N: int, updates: int, before: bool = False
             json.dumps(s.state(full=False))
         t = _time(update, updates)
     finally:
-        if saved[0] is not None:
-            ss.DRAG_NORMAL_ATOL, ss.PREDICT_COS = saved  # type: ignore[attr-defined]
+        if saved is not None:
+            ss.DRAG_NORMAL_ATOL = saved  # type: ignore[attr-defined]
     return t, float(s.state(full=False)["residual"])
 
 

@@ -42,6 +42,47 @@ def test_drag_follows_the_cursor_and_keeps_eq8(session, mode):
     assert max(res["dev"], res["ff"], res["planar"]) < 1e-8
 
 
+def test_loose_eq9_solve_of_a_drag_keeps_the_exact_path(monkeypatch):
+    """The drag's Eq. 9 solve stops at a normal error of DRAG_NORMAL_ATOL·|d| (#23).
+
+    Its tangent part is exact whatever the tolerance; the error enters the end state
+    only through the gain (vertex advance / projected advance) and is otherwise removed
+    by Newton. Per update the tangent move |Δx| = gain·|P Δx0| ≤ gain·|d| changes by at
+    most gain² · DRAG_NORMAL_ATOL·|d| (the error of the projected advance relative to
+    |d|² is DRAG_NORMAL_ATOL·|d|·|d| / |d|²); summed over the updates, 2× for the
+    first-order estimate. The same drag with the solve to 1e-6 is the reference. The
+    bound is the worst case (all the normal error at the grabbed vertex, along d); the
+    gaps measured are about 1e-3 of it.
+    """
+    import fabkit.studio.session as ss
+    from fabkit.origami.design import NORMAL_ATOL
+    atol = ss.DRAG_NORMAL_ATOL
+    assert atol > NORMAL_ATOL   # the studio's setting is the loose one
+
+    def run(a: float) -> tuple[list[np.ndarray], list[tuple[float, float]]]:
+        monkeypatch.setattr(ss, "DRAG_NORMAL_ATOL", a)
+        s = StudioSession(load_design(generate=MIURA))
+        x0 = np.array(s.solver.X[K])
+        states, gains = [], []
+        for i in range(1, 4):
+            d = x0 + 2.0 * i * _dir() - s.solver.X[K]
+            # dense projected advance (the solver's own state stays untouched)
+            J = s.solver.jacobian().toarray()[:, 3 * K:3 * K + 3]
+            pk = d - np.linalg.pinv(s.solver.jacobian().toarray())[3 * K:3 * K + 3] @ (J @ d)
+            gains.append((float(d @ d) / float(pk @ d), float(np.linalg.norm(d))))
+            s.drag(K, x0 + 2.0 * i * _dir())
+            states.append(np.array(s.solver.X))
+        return states, gains
+
+    fast, _ = run(atol)
+    ref, gains = run(0.0)
+    bound = 0.0
+    for (a, b), (gain, dist) in zip(zip(fast, ref), gains):
+        bound += gain**2 * atol * dist
+        gap = float(np.linalg.norm(a - b))
+        assert gap <= 2.0 * bound, (gap, bound)
+
+
 def test_pins_stay_and_undo_redo_are_exact(session):
     X0 = np.array(session.solver.X)
     session.toggle_pin(K + 1)

@@ -43,9 +43,6 @@ MAX_STEP = 0.02
 #: this fraction of ``|d|² / (Δx_k · d)``; the next update corrects it (the target is
 #: the absolute cursor position). The solver's own default (1e-6) is for scripts.
 DRAG_NORMAL_ATOL = 1e-3
-#: The previous update's Newton correction predicts this one's (scaled by the squared
-#: step ratio, as a second-order term) while the drag direction is this close.
-PREDICT_COS = 0.9
 
 
 def load_design(path: str | os.PathLike[str] | None = None, generate: str | None = None,
@@ -139,8 +136,6 @@ class StudioSession:
         self._cm_cache: tuple[int, Any] | None = None
         self.analysis = _Analysis()
         self.message = ""
-        #: (vertex, step, Newton correction) of the last drag update, for the predictor
-        self._last_drag: tuple[int, NDArray[np.float64], NDArray[np.float64]] | None = None
         self._build(np.asarray(X, dtype=np.float64), check=True)
         self.diagonal = float(np.linalg.norm(np.ptp(self.solver.X, axis=0))) or 1.0
 
@@ -162,7 +157,6 @@ class StudioSession:
         if not check and np.abs(solver.residual()).max() > solver.tol:
             solver.repair()
         self.solver = solver
-        self._last_drag = None
 
     # ------------------------------------------------------------------ history
     def _snapshot(self) -> _Snapshot:
@@ -257,10 +251,9 @@ class StudioSession:
                                    MAX_STEP * self.diagonal / max(float(np.abs(dx).max()),
                                                                   1e-300))
                         dx = dx * gain
-                    self._step(k, dx)
+                    s._advance(dx)
                     done += 1
             except (SolverError, GeometryError) as exc:
-                self._last_drag = None
                 self.message = (f"the drag is out of reach there: {exc}; the design stays at "
                                 "the last valid state")
                 if done:
@@ -269,30 +262,6 @@ class StudioSession:
             self.message = ""
             self._changed()
             return DragResult(True, done)
-
-    def _step(self, k: int, dx: NDArray[np.float64]) -> None:
-        """Move by the tangent ``dx`` and Newton back to ``c = 0`` (one drag step of ``k``).
-
-        Newton starts from ``X + dx + (|dx| / |dx'|)² n'`` where ``dx'`` and ``n'`` are
-        the step and Newton correction of the previous update of the same drag, when
-        both steps point the same way (cosine >= ``PREDICT_COS``): the correction is
-        the second-order part of the step, so this removes most of it before the
-        first iteration. Whatever the start, Newton ends on ``c = 0``; the start only
-        changes how many iterations it takes.
-        """
-        s = self.solver
-        x_old = s.X
-        start = dx
-        last = self._last_drag
-        if last is not None and last[0] == k:
-            h, h0 = float(np.linalg.norm(dx)), float(np.linalg.norm(last[1]))
-            if h > 0 and h0 > 0 and float(np.vdot(dx, last[1])) >= PREDICT_COS * h * h0:
-                start = dx + (h / h0) ** 2 * last[2]
-        x_new = s._advance(start)
-        corr = np.asarray(x_new - x_old - dx)
-        # a halved step (Newton failed on the full one) predicts nothing
-        ok = float(np.abs(corr).max()) < float(np.abs(dx).max())
-        self._last_drag = (k, dx, corr) if ok else None
 
     def toggle_pin(self, vertex: int) -> bool:
         """Pin / unpin ``vertex``; returns whether it is pinned now."""
@@ -393,7 +362,6 @@ class StudioSession:
                 raise InvalidInput(f"steps must be in 1..200, got {steps}")
             free = np.setdiff1d(np.arange(self.topo.n_vertices), sorted(self.pins))
             self.checkpoint()
-            self._last_drag = None
             try:
                 self.solver.run([TargetSurface(self.target, free, weight)], steps=int(steps))
             except (SolverError, GeometryError) as exc:
