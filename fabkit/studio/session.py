@@ -37,11 +37,12 @@ MAX_STEP = 0.02
 #: Normal error accepted in the Eq. 9 solve of a drag update (``project`` mode), as a
 #: fraction of the cursor move. The tangent part of ``Δx0 − Jᵀ y`` is exact for any
 #: ``y`` (tests/test_design_fast.py); the error ``Jᵀ δy`` lies in the normal space and
-#: the Newton correction of the same update removes it, moving the end point by a
-#: normal vector of order ``error × step × curvature`` (1e-3 of the second-order part
-#: Newton adds anyway). The vertex advance computed from the move is off by at most
-#: this fraction of ``|d|² / (Δx_k · d)``; the next update corrects it (the target is
-#: the absolute cursor position). The solver's own default (1e-6) is for scripts.
+#: the Newton correction of the same update removes it. It reaches the end state
+#: through the gain (the vertex advance ``Δx_k · d`` is off by at most this fraction of
+#: ``|d|²``; the next update corrects it, the target being the absolute cursor
+#: position): on the 9×9 test Miura the design after a drag differs from the one with
+#: the solver's 1e-6 by ~1e-5 of the cursor move (tests/test_studio.py). With a
+#: stale preconditioner on a 32×32 Miura it halves the CG iterations of an update.
 DRAG_NORMAL_ATOL = 1e-3
 
 
