@@ -34,6 +34,16 @@ DESIGN_T = 1.0
 #: Largest vertex move of one drag update, as a fraction of the model diagonal;
 #: longer cursor moves are split into several solver steps.
 MAX_STEP = 0.02
+#: Normal error accepted in the Eq. 9 solve of a drag update (``project`` mode), as a
+#: fraction of the cursor move. The tangent part of ``Δx0 − Jᵀ y`` is exact for any
+#: ``y`` (tests/test_design_fast.py); the error ``Jᵀ δy`` lies in the normal space and
+#: the Newton correction of the same update removes it. It reaches the end state
+#: through the gain (the vertex advance ``Δx_k · d`` is off by at most this fraction of
+#: ``|d|²``; the next update corrects it, the target being the absolute cursor
+#: position): on the 9×9 test Miura the design after a drag differs from the one with
+#: the solver's 1e-6 by ~1e-5 of the cursor move (tests/test_studio.py). With a
+#: stale preconditioner on a 32×32 Miura it halves the CG iterations of an update.
+DRAG_NORMAL_ATOL = 1e-3
 
 
 def load_design(path: str | os.PathLike[str] | None = None, generate: str | None = None,
@@ -232,7 +242,8 @@ class StudioSession:
                     else:
                         dx0 = np.zeros((n, 3))
                         dx0[k] = d
-                        dx = s.project(dx0, rtol=PROJECT_RTOL, normal_atol=NORMAL_ATOL)
+                        dx = s.project(dx0, rtol=PROJECT_RTOL,
+                                       normal_atol=max(NORMAL_ATOL, DRAG_NORMAL_ATOL))
                         along = float(dx[k] @ d)
                         if along <= 1e-12 * float(d @ d):
                             raise SolverError(f"vertex {k} cannot move in that direction "
@@ -406,12 +417,18 @@ class StudioSession:
     def residuals(self) -> dict[str, float]:
         """max |c| per group of Eq. 8 (radians) and of the extra constraints."""
         with self.lock:
-            con = self.solver.constraints
-            c = con._evaluate(np.asarray(self.solver.X), jac=False, full=True)[0]
-            out = {k: (float(np.abs(c[sl]).max()) if sl.stop > sl.start else 0.0)
-                   for k, sl in con.slices.items()}
-            out["max"] = float(np.abs(self.solver.residual()).max())
-            return out
+            return self._residuals()[1]
+
+    def _residuals(self) -> tuple[float, dict[str, float]]:
+        """max |c| of the solver's rows and per group, from one evaluation of c."""
+        con = self.solver.constraints
+        c = con._evaluate(np.asarray(self.solver.X), jac=False, full=True)[0]
+        out = {k: (float(np.abs(c[sl]).max()) if sl.stop > sl.start else 0.0)
+               for k, sl in con.slices.items()}
+        # the solver's residual leaves out the rows it dropped as redundant
+        act = c if con.active is None else c[con.active]
+        out["max"] = float(np.abs(act).max()) if act.size else 0.0
+        return out["max"], out
 
     def flat_views(self) -> dict[str, Any]:
         """2D coordinates of the developed (t = 0) and flat-folded (t = π) states."""
@@ -430,10 +447,10 @@ class StudioSession:
         """The JSON the page draws (``vertices`` = the design state, ``residual`` = max |c|)."""
         with self.lock:
             X = np.asarray(self.solver.X)
+            res, groups = self._residuals()
             out: dict[str, Any] = {
                 "version": self.version, "vertices": X.tolist(),
-                "residual": float(np.abs(self.solver.residual()).max()),
-                "residuals": self.residuals(), "pins": sorted(self.pins),
+                "residual": res, "residuals": groups, "pins": sorted(self.pins),
                 "planes": [list(p[0]) for p in self.planes], "rigid": self.rigid,
                 "can_undo": bool(self.undo_stack), "can_redo": bool(self.redo_stack),
                 "message": self.message, "units": self.units,
