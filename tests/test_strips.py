@@ -278,9 +278,10 @@ def test_roof_tangent_developable_far_less_curved_than_binormal(roof_setup):
         dev = t.meta["developability"]
         assert dev["after"]["abs_gaussian_max"] <= dev["before"]["abs_gaussian_max"] \
             + 1e-2 * k_bn
-        assert t.meta["fit"]["after"]["neighbour_distance_max"] \
-            < t.meta["fit"]["before"]["neighbour_distance_max"]
         assert t.meta["optimization"]["cost_final"] < t.meta["optimization"]["cost_initial"]
+    # one joint problem for all panels: trims of 5 panels, the 4 seams tied
+    assert td[0].meta["optimization"]["unknowns"] == sum(2 * len(t) for t in td)
+    assert td[0].meta["optimization"]["seams"] == 4
     # the panels tile the roof almost watertight (Fig. 12): seams within 2% of the width
     ev = S.evaluate(td, s)
     assert len(ev.seams) == 4
@@ -292,9 +293,13 @@ def test_roof_tangent_developable_far_less_curved_than_binormal(roof_setup):
 
 def test_paper_weights_without_developability_term(roof_setup):
     s, cs = roof_setup
-    a = S.tangent_developable(s, cs[:3], width=200.0, weights={"developable": 0.0})[0]
-    b = S.tangent_developable(s, cs[:3], width=200.0)[0]
+    a = S.tangent_developable(s, cs[:3], width=200.0, weights={"developable": 0.0},
+                              optimize="free")[0]
+    b = S.tangent_developable(s, cs[:3], width=200.0, optimize="free")[0]
     assert a.meta["optimization"]["weights"]["developable"] == 0.0
+    for t in (a, b):  # the free optimum pulls the trims onto the neighbour geodesics
+        assert t.meta["fit"]["after"]["neighbour_distance_max"] \
+            < t.meta["fit"]["before"]["neighbour_distance_max"]
     # keeping the quads planar gives a more developable panel than the paper's terms alone
     assert b.meta["abs_gaussian_max"] < a.meta["abs_gaussian_max"]
 

@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import scipy.sparse as sp
@@ -50,7 +50,7 @@ from fabkit._util.arrays import dot as _dot
 from fabkit._util.arrays import unit as _unit
 from fabkit.errors import GeometryError, InvalidInput
 from fabkit.geometry.curvature import DirectionStatus
-from fabkit.strips.smoothing import local_quadratic
+from fabkit.strips.smoothing import local_polynomial, local_quadratic
 from fabkit.strips.strip import (
     ACROSS,
     PanelEvaluation,
@@ -60,6 +60,7 @@ from fabkit.strips.strip import (
     _deviation,
     evaluate,
 )
+from fabkit.strips.trim_opt import TrimPlan, optimise_trims
 
 if TYPE_CHECKING:  # pragma: no cover
     from fabkit.geometry.curves import SurfaceCurve
@@ -70,6 +71,7 @@ __all__ = [
     "DEFAULT_WEIGHTS",
     "MAX_AUTO_RULINGS",
     "METHODS",
+    "OPTIMIZE",
     "PanelEvaluation",
     "SeamEvaluation",
     "StripsEvaluation",
@@ -77,6 +79,7 @@ __all__ = [
     "conjugate_rulings",
     "evaluate",
     "resample_for_panels",
+    "smooth_conjugate",
     "smooth_frame",
     "strips_from_pattern",
     "tangent_developable",
@@ -84,15 +87,21 @@ __all__ = [
 
 #: Panel-surface methods known to :func:`strips_from_pattern`.
 METHODS = ("binormal", "tangent-developable")
-#: Sources of the conjugate rulings of step 1 (see :func:`conjugate_rulings`).
-CONJUGATE = ("discrete", "curvature")
+#: Sources of the conjugate rulings of step 1 (see :func:`conjugate_rulings`;
+#: ``"smooth"`` is :func:`smooth_conjugate`).
+CONJUGATE = ("smooth", "discrete", "curvature")
+
+#: Default kernel width of :func:`smooth_conjugate`, in mean edge lengths of the mesh.
+CONJUGATE_BANDWIDTH = 1.5
 
 #: Most rulings per panel that ``spacing="auto"`` samples (fine meshes).
 MAX_AUTO_RULINGS = 400
 
 #: Default weights of the global optimisation of step 4 (see :func:`tangent_developable`).
 DEFAULT_WEIGHTS = {"neighbour": 1.0, "surface": 1.0, "geodesic": 1.0, "smooth": 1.0,
-                   "developable": 1.0, "regularise": 0.01}
+                   "developable": 1.0, "regularise": 0.01, "seam": 1.0}
+#: Step-4 modes of :func:`tangent_developable` (``True`` is ``"trim"``).
+OPTIMIZE = ("trim", "free")
 
 
 # ---------------------------------------------------------------------------- helpers
@@ -298,6 +307,106 @@ def binormal(surface: Surface, curve: SurfaceCurve, width: float, *, id: str = "
 
 
 # ---------------------------------------------------------------------------- conjugacy
+def smooth_conjugate(surface: Surface, curve: SurfaceCurve, bandwidth: float | None = None,
+                     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
+                                NDArray[np.float64], NDArray[np.bool_]]:
+    """Rulings of the tangent developable from a smoothed field of tangent planes.
+
+    The developable circumscribed to Φ along a curve ``c`` is the envelope of the
+    tangent planes ``n(s)·(x − c(s)) = 0``; its ruling through ``c(s)`` is their
+    characteristic line, direction ``n × n′`` — conjugate to the tangent, since
+    ``n′ = −S(T)`` (paper 1, §3.1). That line passes through ``c(s)`` exactly when
+    ``n·c′ = 0``, and then ``det(c′, r, r′) = 0``: the ruled surface ``c + v·r`` is
+    developable whatever the trim ``v(s)``. On an irregular mesh the normals at the
+    samples of a traced polyline are accurate to first order and ``n′`` is noise
+    (the discrete rulings of a jittered cylinder were off the generators by 7–11°), so
+    here
+
+    1. the curve points and the osculating-jet normals (Cazals & Pouget 2003) at the
+       samples are smoothed together by local-quadratic regression in arc length
+       (Gaussian kernel of standard deviation ``bandwidth``);
+    2. the normal is made orthogonal to the tangent ``t`` of the smoothed curve c̃
+       and unit;
+    3. the ruling is ``r = n × n′``, oriented so that ``r·B ≥ 0``; ``t`` and ``n′`` are
+       the second-order differences over the samples with which the panel's K is
+       measured (:meth:`Strip.gaussian_curvature`).
+
+    Samples in faces touching the boundary count 1/20 in the fits (a jet there rests
+    on half a neighbourhood), as in :func:`smooth_frame`; a piecewise geodesic is
+    smoothed piece by piece.
+
+    Parameters
+    ----------
+    surface : Surface
+    curve : SurfaceCurve
+        k ≥ 3 samples.
+    bandwidth : float, optional
+        Kernel width (model units); default 1.5 × the mesh's mean edge length.
+
+    Returns
+    -------
+    center : (k, 3) float64
+        The smoothed curve ``c̃`` (within O(h²κ) of the samples: the panel's centre line).
+    tangents, normals : (k, 3) float64
+        ``t`` and ``n`` (unit, ``n·t = 0``).
+    rulings : (k, 3) float64
+        Unit ``n × n′`` in the plane of ``t`` and ``B = t × n``.
+    defined : (k,) bool
+        False where ``|n′|`` is below 1e-8 per mean edge (Φ flat along the curve).
+    """
+    p = np.asarray(curve.points, dtype=np.float64)
+    k = len(p)
+    h = CONJUGATE_BANDWIDTH * float(surface.mean_edge_length) if bandwidth is None \
+        else check_positive(bandwidth, "bandwidth", surface.units)
+    _, N0, _ = _frame(curve)
+    at = surface.curvature(estimator="jet").at(curve.faces, curve.barycentric)
+    n = np.asarray(at.normals, dtype=np.float64)
+    n = np.where((_dot(n, N0) < 0)[:, None], -n, n)
+    s = _param(curve)
+    near = np.asarray(surface.is_boundary_vertex)[surface.faces[np.asarray(curve.faces)]]\
+        .any(axis=1)
+    trust = np.where(near & ~near.all(), 0.05, 1.0)
+    y = np.concatenate([p, n], axis=1)
+    val = np.empty_like(y)
+    cuts = sorted({0, k, *(int(b) for b in np.asarray(curve.breakpoints).ravel()
+                          if 0 < int(b) < k)})
+    for a, b in itertools.pairwise(cuts):
+        hi = min(b + 1, k)
+        val[a:hi] = (local_polynomial(s[a:hi], y[a:hi], h, trust[a:hi], degree=3)[0]
+                     if hi - a >= 5 else y[a:hi])
+    # The panel's K is measured with second-order differences over the samples
+    # (Strip.gaussian_curvature); the tangent and the derivative of the normal are the
+    # same differences of the smoothed fields, so that the panel c̃ + v·r is
+    # developable to the accuracy of that measurement (the fitted derivatives of the
+    # regression differ from the derivatives of its values by O(h²): |K| 100× larger
+    # at the ends on the roof of inspired_mesh).
+    c, N = val[:, :3], _unit(val[:, 3:])
+    u = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(c, axis=0), axis=1))])
+    if np.any(np.diff(u) <= 0):
+        u = s
+    order: Literal[1, 2] = 2 if k >= 3 else 1
+    # A polyline on a faceted mesh dips between its vertices (chord sagitta, h²/8R):
+    # its slope along N is noise of O(h/R) that would tilt the tangent plane of the
+    # panel (1.4° off the generators on a cylinder). Move the centre along N by
+    # δ = −∫ c̃′·N ds (zero mean) so that its tangent lies in the plane ⟂ N.
+    slope = _dot(np.gradient(c, u, axis=0, edge_order=order), N)
+    delta = np.concatenate([[0.0], np.cumsum(0.5 * (slope[1:] + slope[:-1]) * np.diff(u))])
+    delta = -(delta - delta.mean())
+    c = c + delta[:, None] * N
+    t = np.gradient(c, u, axis=0, edge_order=order)
+    t = _unit(t - _dot(t, N)[:, None] * N)
+    N1 = np.gradient(N, u, axis=0, edge_order=order)
+    r = np.cross(N, N1)
+    B = np.cross(t, N)
+    rate = np.linalg.norm(N1, axis=1)
+    scale = 1.0 / max(float(surface.mean_edge_length), 1e-300)
+    defined = (rate > 1e-8 * scale) & (np.linalg.norm(r, axis=1) > 1e-12) \
+        & np.all(np.isfinite(r), axis=1)
+    r = _unit(np.where(defined[:, None], r, B))
+    r = np.where((_dot(r, B) < 0)[:, None], -r, r)
+    return c, t, N, r, defined
+
+
 def conjugate_rulings(surface: Surface, curve: SurfaceCurve, method: str = "discrete",
                       ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Directions conjugate to the curve tangent: the rulings of the tangent developable.
@@ -306,7 +415,9 @@ def conjugate_rulings(surface: Surface, curve: SurfaceCurve, method: str = "disc
     ----------
     surface : Surface
     curve : SurfaceCurve
-    method : {"discrete", "curvature"}
+    method : {"smooth", "discrete", "curvature"}
+        ``"smooth"``: :func:`smooth_conjugate` (characteristic lines of the smoothed
+        tangent planes; needs k ≥ 3, else as ``"discrete"``).
         ``"discrete"``: the intersection line of consecutive tangent planes,
         ``r_i = n_{i−1} × n_{i+1}`` (one-sided at the ends), with ``n`` the smooth
         surface normal at the samples — the characteristic line of the envelope of
@@ -328,7 +439,10 @@ def conjugate_rulings(surface: Surface, curve: SurfaceCurve, method: str = "disc
     T, N, B = _frame(curve)
     p = np.asarray(curve.points, dtype=np.float64)
     k = len(p)
-    if method == "discrete":
+    if method == "smooth" and k >= 3:
+        _, _, _, r, defined = smooth_conjugate(surface, curve)
+        return r, defined
+    if method in ("discrete", "smooth"):
         n = np.asarray(surface.normal_at(curve.faces, curve.barycentric))
         lo = np.concatenate([[0], np.arange(k - 2), [k - 2]])
         hi = np.concatenate([[1], np.arange(2, k), [k - 1]])
@@ -631,8 +745,8 @@ def _curves_of(curves: Any) -> list[Any]:
 
 
 def tangent_developable(surface: Surface, curves: Any, width: float | None = None,
-                        threshold: float = math.radians(20.0), *, conjugate: str = "discrete",
-                        optimize: bool = True, weights: dict[str, float] | None = None,
+                        threshold: float = math.radians(20.0), *, conjugate: str = "smooth",
+                        optimize: bool | str = True, weights: dict[str, float] | None = None,
                         max_nfev: int = 50, spacing: float | str | None = "auto",
                         split_at_breakpoints: bool = True) -> list[Strip]:
     """Developable panels circumscribed to Φ along the even geodesics (paper 1, §3.1).
@@ -648,10 +762,17 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
        neighbour geodesics ``s_{i−1}``, ``s_{i+1}`` (line-to-polyline closest points);
        a side without a neighbour is trimmed at ``width/2`` from the curve, or, with
        ``width=None``, mirrors the other side;
-    4. ``A_i``, ``B_i`` are optimised globally (:func:`scipy.optimize.least_squares`,
-       sparse Jacobian) so that the trim curves are smooth and close to the neighbour
-       geodesics and the ruling segments close to Φ (see :class:`_TrimProblem` for the
-       terms), reporting developability before and after.
+    4. the trim points are optimised globally (:func:`scipy.optimize.least_squares`,
+       sparse Jacobian) so that the trim curves are smooth, on the neighbour geodesics
+       and meet their neighbours' (``optimize="trim"``, all panels in one problem,
+       rulings kept); or ``A_i``, ``B_i`` per panel, also pulling the ruling segments
+       onto Φ (``optimize="free"``, the paper's formulation, :class:`_TrimProblem`);
+       developability is reported before and after.
+
+    With ``conjugate="smooth"`` (default) step 1 takes the characteristic lines of the
+    smoothed tangent planes along the smoothed curve (:func:`smooth_conjugate`): the
+    panel is developable by construction wherever no ruling had to be deleted, on
+    irregular meshes too.
 
     Beyond the paper: rulings that cross their neighbours inside the trimmed panel
     (``Strip.singular_rulings``) are deleted and filled like the near-tangent ones
@@ -673,10 +794,16 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
         Required for a single curve.
     threshold : float
         Radians in (0, π/2); the paper's 20° by default.
-    conjugate : {"discrete", "curvature"}
-        How step 1 gets conjugate directions.
-    optimize : bool
-        Run step 4 (otherwise the panels are the trimmed tangent developables).
+    conjugate : {"smooth", "discrete", "curvature"}
+        How step 1 gets conjugate directions (see :func:`conjugate_rulings`).
+    optimize : bool or {"trim", "free"}
+        Step 4. ``True`` / ``"trim"`` (default): the trims of all panels together, their
+        rulings kept (:func:`fabkit.strips.trim_opt.optimise_trims`: on the neighbour
+        geodesics, facing edges meeting across shared seams, smooth), so the panels stay
+        as developable as steps 1–3 made them; ``"free"``: the paper's per-panel
+        optimisation of ``A_i``, ``B_i`` (:class:`_TrimProblem`, which also pulls the
+        rulings onto Φ but puts |K| back up 30–70× on irregular meshes); ``False``: the
+        trimmed tangent developables of step 3.
     weights : dict, optional
         Weights of step 4 (keys of :data:`DEFAULT_WEIGHTS`).
     max_nfev : int
@@ -736,17 +863,37 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
     nfev = int(max_nfev)
     if nfev < 1:
         raise InvalidInput(f"max_nfev must be >= 1, got {max_nfev!r}")
+    mode = _check_optimize(optimize)
     out: list[Strip] = []
+    plans: list[TrimPlan] = []
     for i in range(0, len(cs), 2):
         pieces = _pieces(cs[i]) if split_at_breakpoints else [cs[i]]
         for j, piece in enumerate(pieces):
             hp = max(h, piece.length / MAX_AUTO_RULINGS) if (h is not None and auto) else h
             guide = resample_for_panels(surface, piece, hp) if hp is not None else piece
-            st = _tangent_developable_one(surface, cs, i, guide, w, thr, conjugate, optimize,
-                                          wts, nfev, f"S{len(out)}")
+            st, plan = _tangent_developable_one(surface, cs, i, guide, w, thr, conjugate, mode,
+                                                wts, nfev, f"S{len(out)}")
             st.meta["piece"] = j
             out.append(st)
+            plans.append(plan)
+    if mode == "trim":
+        trims, report = optimise_trims(plans, wts, nfev)
+        out = [_retrimmed(surface, st, pl, v, report) for st, pl, v in zip(out, plans, trims)]
+    for st in out:
+        st.meta.pop("_has", None)
+        st.meta.pop("_nb", None)
     return out
+
+
+def _check_optimize(optimize: Any) -> str | None:
+    if optimize is True:
+        return "trim"
+    if optimize is False or optimize is None:
+        return None
+    if optimize in OPTIMIZE:
+        return str(optimize)
+    raise InvalidInput(f"optimize must be True, False or one of {', '.join(OPTIMIZE)}, got "
+                       f"{optimize!r}")
 
 
 def _pieces(curve: SurfaceCurve) -> list[SurfaceCurve]:
@@ -777,14 +924,21 @@ def _pieces(curve: SurfaceCurve) -> list[SurfaceCurve]:
 
 
 def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: SurfaceCurve,
-                             width: float | None, thr: float, conjugate: str, optimize: bool,
-                             weights: dict[str, float], max_nfev: int, sid: str) -> Strip:
+                             width: float | None, thr: float, conjugate: str,
+                             optimize: str | None, weights: dict[str, float], max_nfev: int,
+                             sid: str) -> tuple[Strip, TrimPlan]:
     T, N, B = _frame(curve)
     p = np.asarray(curve.points, dtype=np.float64)
     k = len(p)
     s = _param(curve)
     # step 1: conjugate rulings
-    r, defined = conjugate_rulings(surface, curve, conjugate)
+    if conjugate == "smooth" and k >= 3:
+        # the panel is tangent to the smoothed planes along the smoothed curve, which
+        # lies on each ruling: developable by construction (see smooth_conjugate)
+        p, T, N, r, defined = smooth_conjugate(surface, curve)
+        B = np.cross(T, N)
+    else:
+        r, defined = conjugate_rulings(surface, curve, conjugate)
     # step 2: delete near-tangent rulings, interpolate the angle in the (T, B) plane
     theta = np.arctan2(_dot(r, B), _dot(r, T))  # in [0, π] since r·B ≥ 0
     enclosed = np.minimum(theta, np.pi - theta)
@@ -846,7 +1000,9 @@ def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: Sur
     fit_before = {"neighbour_distance_max": _nbr_dist(A0, B0, nb, has),
                   "deviation_max": _deviation(surface, before)[0]}
     A, Bt = A0, B0
-    if optimize:
+    plan = TrimPlan(p, r, N, v, has, {1.0: sides.get(1.0), -1.0: sides.get(-1.0)},
+                    {1.0: nb[0], -1.0: nb[1]})
+    if optimize == "free":
         # If the optimum folds rulings over each other where the start did not, retry
         # with a stronger pull to the start; keep the start if that does not help.
         n0 = int(before.singular_rulings().sum())
@@ -880,7 +1036,27 @@ def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: Sur
     meta["fit"] = {"before": fit_before,
                    "after": {"neighbour_distance_max": _nbr_dist(A, Bt, nb, has),
                              "deviation_max": strip.meta["deviation_max"]}}
-    return strip
+    meta["_has"], meta["_nb"] = has, nb
+    return strip, plan
+
+
+def _retrimmed(surface: Surface, st: Strip, plan: TrimPlan, v: dict[float, Any],
+               report: dict[str, Any]) -> Strip:
+    """The panel with the trims of the joint step 4 (same rulings)."""
+    meta = {key: val for key, val in st.meta.items() if not key.startswith("_")}
+    has, nb = st.meta["_has"], st.meta["_nb"]
+    p, r = plan.center, plan.rulings
+    A, Bt = p + v[1.0][:, None] * r, p + v[-1.0][:, None] * r
+    out = Strip(p, A, Bt, plan.normals, id=st.id, method=st.method, surface=surface,
+                curve=st.curve, meta=meta)
+    _diagnose(out, surface)
+    Ka = np.abs(out.gaussian_extreme())
+    meta["developability"]["after"] = {"abs_gaussian_max": float(Ka.max()),
+                                       "abs_gaussian_mean": float(Ka.mean())}
+    meta["fit"]["after"] = {"neighbour_distance_max": _nbr_dist(A, Bt, nb, has),
+                            "deviation_max": out.meta["deviation_max"]}
+    meta["optimization"] = report
+    return out
 
 
 def _limit_turning(s: NDArray[np.float64], theta: NDArray[np.float64],

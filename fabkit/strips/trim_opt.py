@@ -1,0 +1,270 @@
+"""Step 4 of the tangent developables, for all panels together, keeping them developable.
+
+Paper 1 (§3.1) optimises the trim points ``A_i``, ``B_i`` of each panel freely and
+"hopes not to lose too much developability"; on irregular meshes that free optimum
+put |K| back up by 30-70× over the trimmed tangent developables (jittered cylinder
+and paraboloid). Here the rulings of every panel stay the characteristic lines of
+its tangent planes (:func:`fabkit.strips.methods.smooth_conjugate`), so a panel
+``c(s) + v·r(s)`` stays developable whatever its trim ``v(s)``; what is optimised is
+where each ruling ends: ``v_left``, ``v_right`` per ruling of every panel, in one
+sparse least-squares problem (:func:`scipy.optimize.least_squares`, ``trf`` with
+``lsmr``) with the residual blocks
+
+* ``neighbour`` — each trim point on its neighbour geodesic (the odd curve the two
+  panels share): ``(I − t tᵀ)(X − q)``, q the closest point of the polyline, t its
+  direction (``X − X⁰`` on a side without neighbour: the width trim);
+* ``seam`` — the facing edges of two panels on the same odd curve meet: the offset
+  across the seam (in the tangent plane, normal to the edge) from each point of one
+  edge to the other edge (correspondences fixed at the start);
+* ``smooth`` — second differences of the trim curves;
+* ``regularise`` — a small pull to the start.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+from scipy.optimize import least_squares
+
+from fabkit._util.arrays import dot as _dot
+from fabkit._util.arrays import unit as _unit
+
+__all__ = ["TrimPlan", "optimise_trims"]
+
+
+@dataclass
+class TrimPlan:
+    """One panel before step 4: rulings ``center + v·rulings`` and their start trims.
+
+    Attributes
+    ----------
+    center, rulings, normals : (k, 3) float64
+        Ruling points (on the smoothed guide curve), unit directions (+B side is
+        ``v > 0``), surface normals.
+    v : dict {1.0: (k,), -1.0: (k,)} float64
+        Start trim parameters on the left (+1) and right (−1).
+    has : dict {1.0: (k,) bool, -1.0: (k,) bool}
+        Where the ruling reaches the neighbour geodesic on that side.
+    neighbours : dict {1.0: int or None, -1.0: int or None}
+        Index of the neighbour curve on each side.
+    polylines : dict {1.0: (m, 3) or None, -1.0: (m, 3) or None}
+        Its points.
+    """
+
+    center: NDArray[np.float64]
+    rulings: NDArray[np.float64]
+    normals: NDArray[np.float64]
+    v: dict[float, NDArray[np.float64]]
+    has: dict[float, NDArray[np.bool_]]
+    neighbours: dict[float, int | None]
+    polylines: dict[float, NDArray[np.float64] | None]
+
+
+def _closest_on_polyline(X: NDArray[np.float64], P: NDArray[np.float64],
+                         ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+    from fabkit.strips.methods import _point_polyline
+    return _point_polyline(X, P)
+
+
+class _Joint:
+    """The joint least-squares problem over the trims of all panels."""
+
+    def __init__(self, plans: list[TrimPlan], weights: dict[str, float]) -> None:
+        self.plans = plans
+        self.w = weights
+        self.off: list[dict[float, int]] = []
+        n = 0
+        for pl in plans:
+            k = len(pl.center)
+            self.off.append({1.0: n, -1.0: n + k})
+            n += 2 * k
+        self.nvar = n
+        self.x0 = np.concatenate([np.concatenate([pl.v[1.0], pl.v[-1.0]]) for pl in plans])
+        self.pairs = self._seam_pairs()
+        self._key: bytes | None = None
+        self._val: tuple[NDArray[np.float64], sp.csr_matrix] | None = None
+
+    def edge(self, x: NDArray[np.float64], j: int, side: float) -> NDArray[np.float64]:
+        pl = self.plans[j]
+        k = len(pl.center)
+        o = self.off[j][side]
+        return pl.center + x[o:o + k, None] * pl.rulings
+
+    def _seam_pairs(self) -> list[tuple[Any, ...]]:
+        """Fixed correspondences between facing edges on a shared neighbour curve.
+
+        For each ordered pair of panels (a, b) with a side on the same curve, every
+        point of a's edge that b's edge faces (it crosses the plane through the point
+        normal to a's edge, within a quarter of the panel width) is tied to that
+        crossing ``(1 − σ) Y_j + σ Y_{j+1}``, measured along the across direction u.
+        """
+        out = []
+        x = self.x0
+        by_curve: dict[int, list[tuple[int, float]]] = {}
+        for j, pl in enumerate(self.plans):
+            for side in (1.0, -1.0):
+                m = pl.neighbours.get(side)
+                if m is not None and pl.has[side].any():
+                    by_curve.setdefault(m, []).append((j, side))
+        for ends in by_curve.values():
+            for ja, sa in ends:
+                for jb, sb in ends:
+                    if ja >= jb:
+                        continue
+                    Ea, Eb = self.edge(x, ja, sa), self.edge(x, jb, sb)
+                    if len(Eb) < 2 or len(Ea) < 2:
+                        continue
+                    t = _unit(np.gradient(Ea, axis=0))
+                    N = self.plans[ja].normals
+                    u = _unit(np.cross(N, t))
+                    u = np.where((_dot(u, Ea - self.plans[ja].center) < 0)[:, None], -u, u)
+                    # crossing of each segment of Eb with the plane through Ea[i] ⟂ t[i]
+                    d0 = np.einsum("imj,ij->im", Eb[None, :-1] - Ea[:, None], t)
+                    d1 = np.einsum("imj,ij->im", Eb[None, 1:] - Ea[:, None], t)
+                    cross = (d0 * d1 <= 0) & (d0 != d1)
+                    with np.errstate(divide="ignore", invalid="ignore"):
+                        sg = np.where(cross, d0 / (d0 - d1), 0.0)
+                    Y = (1 - sg)[..., None] * Eb[None, :-1] + sg[..., None] * Eb[None, 1:]
+                    dist = np.where(cross, np.linalg.norm(Y - Ea[:, None], axis=2), np.inf)
+                    jj = np.argmin(dist, axis=1)
+                    ii = np.arange(len(Ea))
+                    wref = float(np.median(np.abs(self.x0)) * 2) + 1e-300
+                    ok = dist[ii, jj] < 0.25 * wref
+                    if ok.any():
+                        out.append((ja, sa, jb, sb, ii[ok], jj[ok], sg[ii[ok], jj[ok]], u[ok]))
+        return out
+
+    def evaluate(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], sp.csr_matrix]:
+        key = x.tobytes()
+        if key == self._key and self._val is not None:
+            return self._val
+        w = self.w
+        res: list[NDArray[np.float64]] = []
+        rows: list[NDArray[np.int64]] = []
+        cols: list[NDArray[np.int64]] = []
+        vals: list[NDArray[np.float64]] = []
+        nrow = 0
+
+        def add(r: NDArray[np.float64], rr: NDArray[np.int64], cc: NDArray[np.int64],
+                vv: NDArray[np.float64], n: int) -> None:
+            nonlocal nrow
+            res.append(r)
+            rows.append(nrow + rr)
+            cols.append(cc)
+            vals.append(vv)
+            nrow += n
+
+        for j, pl in enumerate(self.plans):
+            k = len(pl.center)
+            idx = np.arange(k)
+            for side in (1.0, -1.0):
+                o = self.off[j][side]
+                X = self.edge(x, j, side)
+                P = pl.polylines.get(side)
+                has = pl.has[side]
+                if w["neighbour"] > 0:
+                    wn = w["neighbour"]
+                    free = ~has if P is not None else np.ones(k, bool)
+                    if has.any() and P is not None:
+                        q, t, inside = _closest_on_polyline(X[has], P)
+                        d = X[has] - q
+                        M = np.broadcast_to(np.eye(3), (len(q), 3, 3)) \
+                            - inside[:, None, None] * (t[:, :, None] * t[:, None, :])
+                        r3 = np.einsum("nij,nj->ni", M, d)
+                        g = np.einsum("nij,nj->ni", M, pl.rulings[has])
+                        n3 = len(q)
+                        add(wn * r3.ravel(), np.arange(3 * n3),
+                            np.repeat(o + idx[has], 3), wn * g.ravel(), 3 * n3)
+                    if free.any():
+                        nf = int(free.sum())
+                        add(wn * (x[o + idx[free]] - self.x0[o + idx[free]]), np.arange(nf),
+                            o + idx[free], np.full(nf, wn), nf)
+                if w["smooth"] > 0 and k >= 3:
+                    ws = w["smooth"]
+                    i = np.arange(1, k - 1)
+                    r3 = ws * (X[i - 1] - 2 * X[i] + X[i + 1])
+                    n3 = len(i)
+                    rr = np.arange(3 * n3)
+                    add(r3.ravel(), np.concatenate([rr, rr, rr]),
+                        np.concatenate([np.repeat(o + i - 1, 3), np.repeat(o + i, 3),
+                                        np.repeat(o + i + 1, 3)]),
+                        ws * np.concatenate([pl.rulings[i - 1].ravel(),
+                                             -2 * pl.rulings[i].ravel(),
+                                             pl.rulings[i + 1].ravel()]), 3 * n3)
+        if w["seam"] > 0:
+            wm = w["seam"]
+            for ja, sa, jb, sb, ii, jj, sg, u in self.pairs:
+                Ea, Eb = self.edge(x, ja, sa), self.edge(x, jb, sb)
+                Y = (1 - sg)[:, None] * Eb[jj] + sg[:, None] * Eb[jj + 1]
+                r1 = wm * _dot(Ea[ii] - Y, u)
+                ra, rb = self.plans[ja].rulings, self.plans[jb].rulings
+                oa, ob = self.off[ja][sa], self.off[jb][sb]
+                n1 = len(ii)
+                rr = np.arange(n1)
+                add(r1, np.concatenate([rr, rr, rr]),
+                    np.concatenate([oa + ii, ob + jj, ob + jj + 1]),
+                    wm * np.concatenate([_dot(ra[ii], u), -(1 - sg) * _dot(rb[jj], u),
+                                         -sg * _dot(rb[jj + 1], u)]), n1)
+        if w["regularise"] > 0:
+            wr = w["regularise"]
+            add(wr * (x - self.x0), np.arange(self.nvar), np.arange(self.nvar),
+                np.full(self.nvar, wr), self.nvar)
+        J = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                          shape=(nrow, self.nvar))
+        self._key, self._val = key, (np.concatenate(res), J)
+        return self._val
+
+    def fun(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        return self.evaluate(x)[0]
+
+    def jac(self, x: NDArray[np.float64]) -> sp.csr_matrix:
+        return self.evaluate(x)[1]
+
+
+def optimise_trims(plans: list[TrimPlan], weights: dict[str, float], max_nfev: int = 50,
+                   ) -> tuple[list[dict[float, NDArray[np.float64]]], dict[str, Any]]:
+    """Step 4 for all panels together: the trims ``v`` that solve :class:`_Joint`.
+
+    Parameters
+    ----------
+    plans : list of TrimPlan
+        The panels after steps 1-3, in order.
+    weights : dict
+        ``neighbour``, ``seam``, ``smooth``, ``regularise`` (others are ignored).
+    max_nfev : int
+        Evaluation budget of the optimiser.
+
+    Returns
+    -------
+    trims : list of dict {1.0: (k,), -1.0: (k,)}
+        Optimised trim parameters per panel (a trim that would flip to the other side
+        of the centre keeps its start value).
+    report : dict
+        ``success``, ``nfev``, ``cost_initial``, ``cost_final``, ``unknowns``, ``seams``
+        (pairs of facing edges tied together).
+    """
+    prob = _Joint(plans, weights)
+    r0 = prob.fun(prob.x0)
+    sol = least_squares(prob.fun, prob.x0, jac=prob.jac, method="trf", tr_solver="lsmr",
+                        x_scale=1.0, max_nfev=max_nfev, ftol=1e-8, xtol=1e-10, gtol=1e-10)
+    out = []
+    for j, pl in enumerate(plans):
+        k = len(pl.center)
+        d = {}
+        for side in (1.0, -1.0):
+            o = prob.off[j][side]
+            v = sol.x[o:o + k].copy()
+            bad = np.sign(v) != side
+            v[bad] = pl.v[side][bad]
+            d[side] = v
+        out.append(d)
+    report = {"success": bool(sol.success), "status": int(sol.status), "nfev": int(sol.nfev),
+              "cost_initial": float(0.5 * r0 @ r0), "cost_final": float(sol.cost),
+              "message": str(sol.message), "unknowns": prob.nvar, "seams": len(prob.pairs),
+              "weights": {key: weights[key] for key in ("neighbour", "seam", "smooth",
+                                                        "regularise")}}
+    return out, report
