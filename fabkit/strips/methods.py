@@ -1000,9 +1000,12 @@ def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: Sur
     fit_before = {"neighbour_distance_max": _nbr_dist(A0, B0, nb, has),
                   "deviation_max": _deviation(surface, before)[0]}
     A, Bt = A0, B0
-    plan = TrimPlan(p, r, N, v, has, {1.0: sides.get(1.0), -1.0: sides.get(-1.0)},
-                    {1.0: nb[0], -1.0: nb[1]})
-    if optimize == "free":
+    # Where rulings were deleted (near-tangent, undefined or folding) or rate-limited,
+    # the filled fan is no longer developable: that panel gets the paper's free step 4
+    # (its quads made planar) before the joint trim, which then keeps its new rulings.
+    filled = bool((~keep).any() or n_limited > 0)
+    meta["free_step"] = optimize == "free" or (optimize == "trim" and filled)
+    if meta["free_step"]:
         # If the optimum folds rulings over each other where the start did not, retry
         # with a stronger pull to the start; keep the start if that does not help.
         n0 = int(before.singular_rulings().sum())
@@ -1026,6 +1029,15 @@ def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: Sur
         else:
             A, Bt = A0, B0
             meta["optimization"]["kept_start"] = True
+    if optimize == "trim" and meta["free_step"]:
+        meta["optimization_free"] = meta.pop("optimization")
+        rr = _unit(A - Bt)
+        q = Bt + _dot(p - Bt, rr)[:, None] * rr       # the curve point on each new ruling
+        plan = TrimPlan(q, rr, N, {1.0: _dot(A - q, rr), -1.0: _dot(Bt - q, rr)}, has,
+                        {1.0: sides.get(1.0), -1.0: sides.get(-1.0)}, {1.0: nb[0], -1.0: nb[1]})
+    else:
+        plan = TrimPlan(p, r, N, v, has, {1.0: sides.get(1.0), -1.0: sides.get(-1.0)},
+                        {1.0: nb[0], -1.0: nb[1]})
     strip = Strip(p, A, Bt, N, id=sid, method="tangent-developable", surface=surface,
                   curve=curve, meta=meta)
     _diagnose(strip, surface)

@@ -26,7 +26,7 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import asdict, dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import trimesh
@@ -203,15 +203,19 @@ class Strip:
         if np.any(np.diff(ui) <= 0):  # repeated centre points: K is parametrisation-free
             ui = np.arange(len(ui), dtype=np.float64)
         r = self.rulings[use]
-        left = self.left[use]
-        if len(ui) >= 3:
-            dl = np.gradient(left, ui, axis=0, edge_order=2)
-            dr = np.gradient(r, ui, axis=0, edge_order=2)
-        else:
-            dl = np.gradient(left, ui, axis=0, edge_order=1)
-            dr = np.gradient(r, ui, axis=0, edge_order=1)
-        det = np.einsum("ij,ij->i", dl, np.cross(r, dr))
-        a, b = np.cross(dl, r), np.cross(dr, r)
+        # The directrix is the centre curve on each ruling (the guiding curve, projected
+        # onto its ruling where it is off it), not the left edge: K does not depend on
+        # the directrix, but the differences do, and a trim edge kinks where a ruling
+        # stops reaching its neighbour (|K| 10⁴× the interior's at the first rulings of
+        # a roof panel). With ``d = l + v_c r``: ``d′ × r = l′ × r + v_c b``.
+        vc = np.einsum("ij,ij->i", self.center[use] - self.left[use], r)
+        d = self.left[use] + vc[:, None] * r
+        order: Literal[1, 2] = 2 if len(ui) >= 3 else 1
+        dd = np.gradient(d, ui, axis=0, edge_order=order)
+        dr = np.gradient(r, ui, axis=0, edge_order=order)
+        det = np.einsum("ij,ij->i", dd, np.cross(r, dr))
+        b = np.cross(dr, r)
+        a = np.cross(dd, r) - vc[:, None] * b
         if not use.all():
             kept = np.nonzero(use)[0]
             pos = np.clip(np.searchsorted(u[kept], u), 1, len(kept) - 1)
