@@ -189,3 +189,95 @@ def test_check_judges_the_panels_and_agrees_with_panels(run, tmp_path, para_obj)
     assert "not admissible" in pan.stderr
     assert f"{len(bad)} panel(s) are not admissible" in pan.stderr
     assert all(i in pan.stderr for i in bad)
+
+
+# ---------------------------------------------------------------------- 5. tangent developables
+def _rays(s, starts, direction, length):
+    """Geodesics through ``starts`` both ways along ``direction`` (one curve each)."""
+    from fabkit.patterns import join_rays
+    loc = s.locate(starts)
+    d = np.tile(direction, (len(starts), 1))
+    fw = s.trace_geodesics(loc.points, d, np.full(len(starts), length))
+    bw = s.trace_geodesics(loc.points, -d, np.full(len(starts), length))
+    return [join_rays(s, b, f) for f, b in zip(fw, bw)]
+
+
+@pytest.fixture(scope="module")
+def jittered_cylinder_panels():
+    """Five circles of a jittered cylinder (R = 500 mm) 100 mm apart: panels on curves
+    0, 2, 4 (200 mm wide), each the cylinder itself (exact answer: K = 0, rulings the
+    generators, rails unfold straight)."""
+    R = 500.0
+    s = jittered(cylinder(R, 1.6, 1000.0), 25, seed=7)
+    zs = np.arange(-2, 3) * 100.0
+    cs = _rays(s, np.stack([np.full_like(zs, R), 0 * zs, zs], 1), [0.0, 1.0, 0.0], 300.0)
+    return s, cs, R
+
+
+def test_tangent_developables_on_a_jittered_cylinder(jittered_cylinder_panels):
+    """Issue 19's goals: |K| ≤ 1e-6 of the surface's (here K = 0: of 1/R², the scale of
+    its curvature), deviation and seams ≤ 1 % of the width."""
+    s, cs, R = jittered_cylinder_panels
+    w = 200.0
+    td = S.tangent_developable(s, cs, width=w)
+    ev = S.evaluate(td, s)
+    # measured |K|max·R² 6e-11, deviation 0.24 % of w (the panel is tangent along the
+    # smoothed curve, the mesh's chords dip ~edge²/8R), seams 7e-6 of w
+    assert ev.abs_gaussian_max < 1e-6 / R ** 2
+    assert ev.deviation_max < 0.01 * w
+    assert len(ev.seams) == 2
+    assert ev.max_gap < 0.01 * w and ev.max_overlap < 0.01 * w
+    for t in td:
+        assert t.meta["deleted_rulings"] == 0 and not t.meta["free_step"]
+        # rulings along the generators: measured 0.01° at worst
+        assert np.degrees(np.arccos(np.abs(t.rulings[:, 2]).min())) < 0.2
+    assert td[0].meta["optimization"]["seams"] == 2
+    # the discrete conjugate rulings of the first-order normals are far off (|K|·R² 3e-3)
+    old = S.tangent_developable(s, cs, width=w, conjugate="discrete")
+    assert max(t.meta["abs_gaussian_max"] for t in old) > 1e-6 / R ** 2
+
+
+def _rail_straightness(panel):
+    """Largest distance of each unfolded rail from its fitted line, mm per metre."""
+    k = len(panel.outline) // 2
+    out = []
+    for rail in (panel.outline[:k], panel.outline[k:]):
+        c = rail - rail.mean(0)
+        _, _, vt = np.linalg.svd(c, full_matrices=False)
+        out.append(float(np.abs(c @ vt[1]).max() / (np.ptp(c @ vt[0]) / 1000.0)))
+    return out
+
+
+def test_unfolded_rails_of_a_jittered_cylinder_are_straight(jittered_cylinder_panels):
+    """Rails of panels along circles of a cylinder unfold into straight lines (exact);
+    the goal is 0.5 mm per metre."""
+    from fabkit.fabrication.unfolding import unfold
+    s, cs, _ = jittered_cylinder_panels
+    for t in S.tangent_developable(s, cs, width=200.0):
+        p = unfold(t)
+        assert p.meta["method"] == "exact"  # developable to the unfolder's 1e-7
+        # measured ≤ 0.10 mm/m (the discrete rulings: up to 0.73 mm/m)
+        assert max(_rail_straightness(p)) < 0.5
+    for c in cs[1:4]:  # binormal panels along the same circles (B is the axis): 0.11 mm/m
+        assert max(_rail_straightness(unfold(S.binormal(s, c, 100.0)))) < 0.5
+
+
+def test_tangent_developables_on_a_jittered_paraboloid():
+    """z = a x² + b y² (|K|max = 4ab at the apex) with geodesics across the weaker
+    curvature: |K| ≤ 1e-6 of |K|max, deviation and seams ≤ 1 % of the width."""
+    a, b = 2.5e-4, 1.0e-4
+    s = jittered(paraboloid(2000.0, a, b), 25, seed=3)
+    ys = np.arange(-2, 3) * 120.0
+    cs = _rays(s, np.stack([0 * ys, ys, b * ys ** 2], 1), [1.0, 0.0, 0.0], 900.0)
+    w = 240.0
+    td = S.tangent_developable(s, cs, width=w)
+    ev = S.evaluate(td, s)
+    kmax = 4 * a * b
+    # measured: |K| 3.6e-7 of |K|max, deviation 0.78 % (a tangent developable leaves a
+    # doubly curved surface as II(r, r)·v²/2), seams 1.4e-4 of the width
+    assert ev.abs_gaussian_max < 1e-6 * kmax
+    assert ev.deviation_max < 0.01 * w
+    assert ev.max_gap < 0.01 * w and ev.max_overlap < 0.01 * w
+    # the paper's free step 4 puts |K| back up (measured 86× on this mesh)
+    free = S.tangent_developable(s, cs, width=w, optimize="free")
+    assert max(t.meta["abs_gaussian_max"] for t in free) > 3 * ev.abs_gaussian_max

@@ -92,7 +92,7 @@ METHODS = ("binormal", "tangent-developable")
 CONJUGATE = ("smooth", "discrete", "curvature")
 
 #: Default kernel width of :func:`smooth_conjugate`, in mean edge lengths of the mesh.
-CONJUGATE_BANDWIDTH = 1.5
+CONJUGATE_BANDWIDTH = 2.0
 
 #: Most rulings per panel that ``spacing="auto"`` samples (fine meshes).
 MAX_AUTO_RULINGS = 400
@@ -341,7 +341,8 @@ def smooth_conjugate(surface: Surface, curve: SurfaceCurve, bandwidth: float | N
     curve : SurfaceCurve
         k ≥ 3 samples.
     bandwidth : float, optional
-        Kernel width (model units); default 1.5 × the mesh's mean edge length.
+        Kernel width (model units); default :data:`CONJUGATE_BANDWIDTH` (2) × the mesh's mean
+        edge length.
 
     Returns
     -------
