@@ -630,3 +630,43 @@ def test_turning_rate_limit_keeps_the_fan_regular():
     assert np.all(np.abs(np.diff(lim)) <= bound + 1e-9)
     far = np.abs(u) > 150  # the constant stretches away from the turn stay untouched
     assert np.allclose(lim[far], th[far])
+
+
+def test_joint_trim_jacobian_matches_finite_differences(roof_setup):
+    # the joint step 4 (trims of all panels, seams tied): analytic sparse Jacobian
+    # against central differences of its residuals
+    from fabkit.strips.trim_opt import TrimPlan, _Joint
+    s, cs = roof_setup
+    td = S.tangent_developable(s, cs[:5], spacing=150.0, optimize=False)
+    plans = []
+    for t in td:
+        r = (t.left - t.right) / t.widths[:, None]
+        q = t.right + np.einsum("ij,ij->i", t.center - t.right, r)[:, None] * r
+        nb = {1.0: t.meta["neighbours"]["left"], -1.0: t.meta["neighbours"]["right"]}
+        poly = {sd: None if j is None else np.asarray(cs[j].points) for sd, j in nb.items()}
+        has = {sd: np.full(len(t), j is not None) for sd, j in nb.items()}
+        v = {1.0: np.einsum("ij,ij->i", t.left - q, r), -1.0: np.einsum("ij,ij->i", t.right - q, r)}
+        plans.append(TrimPlan(q, r, np.asarray(t.normals), v, has, nb, poly))
+    prob = _Joint(plans, dict(S.DEFAULT_WEIGHTS))
+    assert len(prob.pairs) == 2  # curves 1 and 3 are seams of two panels each
+    rng = np.random.default_rng(5)
+    x = prob.x0 + rng.normal(scale=1.0, size=prob.x0.shape)
+    cols = rng.choice(len(x), size=40, replace=False)  # 40 of the unknowns, for time
+    J = prob.jac(x).toarray()[:, cols]
+    h = 1e-4
+    Jfd = np.empty_like(J)
+    for n, j in enumerate(cols):
+        e = np.zeros_like(x)
+        e[j] = h
+        Jfd[:, n] = (prob.fun(x + e) - prob.fun(x - e)) / (2 * h)
+    touched = np.max(np.abs(Jfd), axis=1) > 0
+    row_err = (np.max(np.abs(J - Jfd), axis=1) / (np.max(np.abs(Jfd), axis=1) + 1e-12))[touched]
+    # exact wherever a closest point stays inside its segment of the neighbour polyline
+    # (measured: median 1e-10, every row below 1e-4)
+    assert np.median(row_err) < 1e-6
+    assert np.mean(row_err < 1e-4) > 0.95
+
+
+def test_bad_optimize_mode(cyl):
+    with pytest.raises(InvalidInput, match="optimize must be True, False or one of trim, free"):
+        S.tangent_developable(cyl, [helix(cyl, n=11)], width=10.0, optimize="joint")
