@@ -176,3 +176,6 @@ def test_unreadable_fold_is_a_message_not_a_dead_page(page, studio, tmp_path):
     # chromium logs the refused request itself; nothing else may go wrong
     others = [e for e in page.errors if "status of 400" not in e]
     assert others == []
+    # the page is shared by this module's tests, in any order (xdist): the refused
+    # request it logged is this test's, not theirs
+    page.errors[:] = others
