@@ -688,6 +688,10 @@ class _Fitter:
         fe = prev.faces[-1:]
         be = prev.barycentric[-1:]
         te, _ = self._direction(fe, be, 1.0)
+        if not np.isfinite(te).all():
+            # no level-set direction at this end (the distance field is NaN there: the
+            # end lies outside the solved band): launch along the piece's own end tangent
+            te = _unit(np.asarray(prev.tangents[-1:], dtype=np.float64))
         if te[0] @ prev.tangents[-1] < 0:
             te = -te
         ne = s.normal_at(fe, be)
