@@ -62,6 +62,7 @@ from fabkit.errors import GeometryError, InvalidInput, NotAdmissible, SolverErro
 from fabkit.fabrication.flat_parts import FlatPanel
 from fabkit.fabrication.layout import flat_label, place_label, rectangle_measures
 from fabkit.strips.strip import Strip
+from fabkit.strips.trim import merge_close_rulings
 
 __all__ = [
     "allowed_strain",
@@ -352,29 +353,6 @@ def _check_strip(strip: Strip) -> None:
                             "at a rail; resample the guiding curve", ids=[strip.id], kind="panels")
 
 
-def _merge_close_rulings(strip: Strip, rel: float = 1e-3) -> tuple[Strip, int]:
-    """Drop rulings closer than ``rel`` × the median ruling spacing to their predecessor.
-
-    Such near-duplicates (e.g. a curve sample next to a breakpoint) carry no shape
-    but make two almost coincident rulings whose tiny triangles can flip in the
-    development. The end rulings are kept.
-    """
-    if not isinstance(strip, Strip) or len(strip) < 3:
-        return strip, 0
-    step = np.linalg.norm(np.diff(strip.center, axis=0), axis=1)
-    close = step <= rel * float(np.median(step))  # close[i]: ruling i+1 sits on ruling i
-    keep = np.ones(len(strip), bool)
-    keep[1:] = ~close
-    if close[-1]:  # keep the end ruling, drop its near twin before it
-        keep[-1], keep[-2] = True, False
-    if keep.all():
-        return strip, 0
-    from dataclasses import replace
-    return replace(strip, center=strip.center[keep], left=strip.left[keep],
-                   right=strip.right[keep], normals=strip.normals[keep],
-                   meta={**strip.meta, "merged_rulings": int((~keep).sum())}), int((~keep).sum())
-
-
 def unfold(strip: Strip, *, method: str = "auto", material: Any = None,
            max_strain: float | None = None, check: bool = True, n_across: int = 5,
            developable_tol: float = 1e-7, ruling_step: int | None = 1,
@@ -453,7 +431,7 @@ def unfold(strip: Strip, *, method: str = "auto", material: Any = None,
     >>> p.meta["method"], bool(p.meta["center_deviation"] < 1e-9)
     ('exact', True)
     """
-    strip, _ = _merge_close_rulings(strip)
+    strip, _ = merge_close_rulings(strip)
     _check_strip(strip)
     if method not in ("auto", "exact", "least-squares"):
         raise InvalidInput(f"method must be 'auto', 'exact' or 'least-squares', got {method!r}")

@@ -299,6 +299,57 @@ def _grow(surface: Surface, faces: NDArray[np.int64], rings: int) -> NDArray[np.
     return np.nonzero(mask)[0]
 
 
+def _region_source(sub: Surface, width: float) -> SurfaceCurve | None:
+    """A source geodesic for a bare region, boundary to boundary.
+
+    The surface's default source (through the area centroid along the longest axis)
+    when it is at least a width long. On a curved or bent region the centroid lies off
+    the surface and its closest point can sit on the boundary, giving a geodesic of
+    zero length (the half tunnel's bare flank): then the source runs through the
+    region's innermost vertex (farthest from its boundary), along the one of the
+    region's two principal axes or their diagonals that gives the longest geodesic.
+    None when no geodesic could be traced.
+    """
+    from scipy.spatial import cKDTree
+
+    from fabkit.patterns import default_source
+    from fabkit.patterns.pattern import _trace_both
+    best: SurfaceCurve | None = None
+    try:
+        best = default_source(sub)
+    except (InvalidInput, GeometryError):
+        best = None
+    if best is not None and best.length >= width:
+        return best
+    V = sub.vertices
+    bnd = np.asarray(sub.is_boundary_vertex, dtype=bool)
+    if not bnd.any() or bnd.all():
+        return best
+    inner = np.nonzero(~bnd)[0]
+    d, _ = cKDTree(V[bnd]).query(V[inner])
+    loc = sub.locate(V[inner[int(np.argmax(d))]][None])
+    n = np.asarray(sub.normal_at(loc.faces, loc.barycentric))[0]
+    w = sub.vertex_areas
+    c = (w[:, None] * V).sum(0) / w.sum()
+    _, _, vt = np.linalg.svd((V - c) * np.sqrt(w)[:, None], full_matrices=False)
+    dirs = np.stack([vt[0], vt[1], vt[0] + vt[1], vt[0] - vt[1]])
+    dirs -= (dirs @ n)[:, None] * n
+    ok = np.linalg.norm(dirs, axis=1) > 1e-9
+    if not ok.any():
+        return best
+    dirs = dirs[ok] / np.linalg.norm(dirs[ok], axis=1, keepdims=True)
+    from fabkit.geometry.curves import Location
+    r = np.zeros(len(dirs), dtype=np.int64)
+    starts = Location(loc.faces[r], loc.barycentric[r], np.asarray(loc.points)[r],
+                      np.asarray(loc.distance)[r])
+    for cand in _trace_both(sub, starts, dirs, 2.0 * sub.diagonal):
+        if len(cand) >= 2 and (best is None or cand.length > best.length):
+            best = SurfaceCurve(cand.points, cand.faces, cand.barycentric, cand.tangents,
+                                cand.normals, cand.hit_boundary, cand.breakpoints,
+                                {**cand.meta, "method": "region_source"})
+    return best
+
+
 def evolve_covering(surface: Surface, width: float, *, tolerance: float = 0.07,
                     source: SurfaceCurve | None = None, target: float = 0.95,
                     max_rounds: int = 4, max_regions: int = 12,
@@ -345,7 +396,7 @@ def evolve_covering(surface: Surface, width: float, *, tolerance: float = 0.07,
     nws = list(first.neighbour_widths)
     filled: list[dict[str, Any]] = []
     bare: list[dict[str, Any]] = []
-    tried: set[int] = set()
+    tried: set[tuple[int, int]] = set()
     min_area = 0.25 * width * width
     cov = float(first.metrics["coverage"])
     for rnd in range(max_rounds):
@@ -353,7 +404,8 @@ def evolve_covering(surface: Surface, width: float, *, tolerance: float = 0.07,
             break
         progress = False
         for reg in uncovered_regions(surface, curves, width)[:max_regions]:
-            key = int(reg.min())
+            # a region is tried once; what a fill leaves of it is a new region
+            key = (int(reg.min()), len(reg))
             area = float(surface.face_areas[reg].sum())
             if area < min_area or key in tried:
                 continue
@@ -367,11 +419,17 @@ def evolve_covering(surface: Surface, width: float, *, tolerance: float = 0.07,
             fill_rows: list[list[int]] = []
             fill_nw: list[Any] = []
             w_fill = width
+            try:
+                sub, _ = sub_surface(surface, grown, name=f"{surface.name}-gap")
+                src_sub = _region_source(sub, width)
+            except (InvalidInput, GeometryError) as exc:
+                bare.append(_region_info(surface, reg, "no strip fits: "
+                                         + " ".join(str(exc).split())))
+                continue
             for w_try in (width, 0.5 * width):
                 try:
-                    sub, _ = sub_surface(surface, grown, name=f"{surface.name}-gap")
-                    pat = _solve(lambda sub=sub, w_try=w_try: evolve(
-                        sub, width=w_try, tolerance=tolerance,
+                    pat = _solve(lambda sub=sub, w_try=w_try, src_sub=src_sub: evolve(
+                        sub, source=src_sub, width=w_try, tolerance=tolerance,
                         max_curves=max(2, max_curves - len(curves))), sub)
                     fill, fill_rows = list(pat.curves), pat.params["rows"]
                     fill_nw = list(pat.neighbour_widths)
@@ -379,12 +437,15 @@ def evolve_covering(surface: Surface, width: float, *, tolerance: float = 0.07,
                     break
                 except (InvalidInput, GeometryError) as exc:
                     why = " ".join(str(exc).split())
-                    if "no room for a second curve" in why:
-                        # room for one strip only: the region's own source geodesic
-                        from fabkit.patterns import default_source
-                        one = default_source(sub)
-                        fill, fill_rows, w_fill = [one], [[0]], w_try
-                        fill_nw = [np.full((len(one), 2), np.nan)]
+                    one = src_sub is not None and src_sub.length >= 0.25 * width and (
+                        "no room for a second curve" in why
+                        or (w_try < width and "larger than the surface across" in why))
+                    if one:
+                        # room for one strip only: the region's own source geodesic,
+                        # clipped to the region's boundary by the panels (trim)
+                        assert src_sub is not None
+                        fill, fill_rows, w_fill = [src_sub], [[0]], w_try
+                        fill_nw = [np.full((len(src_sub), 2), np.nan)]
                         break
             if not fill:
                 bare.append(_region_info(surface, reg, f"no strip fits: {why}"))

@@ -25,7 +25,8 @@ from numpy.typing import NDArray
 from fabkit.geometry.surface import Location, Surface
 from fabkit.strips.strip import ACROSS, Strip
 
-__all__ = ["clip_to_boundary", "extend_ends", "panel_coverage", "screen", "strip_area"]
+__all__ = ["clip_to_boundary", "extend_ends", "merge_close_rulings", "panel_coverage", "screen",
+           "strip_area"]
 
 
 def _unit(v: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -222,6 +223,52 @@ def extend_ends(strip: Strip, surface: Surface, *, reach: float = 0.75,
     return _diagnose(out, surface)
 
 
+def merge_close_rulings(strip: Strip, rel: float = 1e-3, surface: Surface | None = None
+                        ) -> tuple[Strip, int]:
+    """Drop rulings closer than ``rel`` × the median ruling spacing to their predecessor.
+
+    Such near-duplicates (a curve sample next to a breakpoint, two rulings clipped at
+    one boundary point) carry no shape but make two almost coincident rulings: their
+    tiny triangles can flip in the development, and a thick panel built on them has
+    quads a few µm long that no weld tolerance keeps closed. The end rulings are kept.
+
+    Parameters
+    ----------
+    strip : Strip
+    rel : float
+        Spacing, relative to the median, at or below which a ruling is a duplicate.
+    surface : Surface, optional
+        The design surface: the diagnostics (Gaussian curvature per ruling, deviation,
+        overhang) of a changed strip are recomputed on it (without it, all but the
+        deviation and overhang).
+
+    Returns
+    -------
+    strip : Strip
+        The strip itself when nothing was dropped, else a copy with
+        ``meta["merged_rulings"]``, its diagnostics recomputed, and without its guiding
+        curve (which no longer has a sample per ruling).
+    dropped : int
+        Rulings dropped.
+    """
+    if not isinstance(strip, Strip) or len(strip) < 3:
+        return strip, 0
+    step = np.linalg.norm(np.diff(np.asarray(strip.center), axis=0), axis=1)
+    close = step <= rel * float(np.median(step))  # close[i]: ruling i+1 sits on ruling i
+    keep = np.ones(len(strip), bool)
+    keep[1:] = ~close
+    if close[-1]:  # keep the end ruling, drop its near twin before it
+        keep[-1], keep[-2] = True, False
+    if keep.all():
+        return strip, 0
+    from fabkit.strips.methods import _diagnose
+    n = int((~keep).sum())
+    out = replace(strip, center=strip.center[keep], left=strip.left[keep],
+                  right=strip.right[keep], normals=strip.normals[keep], curve=None,
+                  meta={**strip.meta, "merged_rulings": n})
+    return _diagnose(out, surface), n
+
+
 def _distinct(strip: Strip) -> int:
     seg = np.linalg.norm(np.diff(np.asarray(strip.center), axis=0), axis=1)
     scale = max(float(seg.sum()), 1e-300)
@@ -262,7 +309,8 @@ def screen(strips: list[Strip], surface: Surface, min_length: float
     """Keep strips that can be panels; merge or leave out the others.
 
     A strip with fewer than 3 distinct rulings or a centre line shorter than
-    ``min_length`` cannot be a panel. When a neighbouring piece of the same curve
+    ``min_length`` cannot be a panel. Near-coincident rulings of the kept strips are
+    merged (:func:`merge_close_rulings`). When a neighbouring piece of the same curve
     (``meta["curve_index"]``, consecutive ``meta["piece"]``) exists, that piece's
     geodesic is continued over the short one's length (the neighbour takes over its
     area: "merged"); otherwise the piece is left out.
@@ -303,7 +351,10 @@ def screen(strips: list[Strip], surface: Surface, min_length: float
         report.append({"id": s.id, "action": "merged" if merged else "left out",
                        "into": merged, "reason": reason,
                        "area": 0.0 if merged else strip_area(s)})
-    return [s for i, s in enumerate(out) if i not in gone], report
+    # near-coincident rulings go only now: merging above continues the guiding curves
+    kept = [merge_close_rulings(s, surface=surface)[0] for i, s in enumerate(out)
+            if i not in gone]
+    return kept, report
 
 
 def panel_coverage(surface: Surface, strips: list[Strip], *, reach: float,
