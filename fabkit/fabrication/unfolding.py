@@ -433,22 +433,42 @@ def unfold(strip: Strip, *, method: str = "auto", material: Any = None,
     """
     strip, _ = merge_close_rulings(strip)
     _check_strip(strip)
+    n_across = _check_unfold_args(method, solver, n_across, ruling_step)
+    limit = allowed_strain(material, max_strain)
+    if units is None:
+        units = getattr(strip.surface, "units", None) or "mm"
+    dev = _develop(strip, method, n_across, developable_tol, max_nfev, solver)
+    flat = _place_flat(strip, dev["grid2"], dev["s_param"])
+    lines, mountain, valley, fold_ang = _mark_lines(dev["grid3"], flat["grid2"],
+                                                    strip.normals, ruling_step,
+                                                    fold_threshold)
+    return _finish_panel(strip, dev, flat, lines, mountain, valley, fold_ang, limit=limit,
+                         check=check, label=label, label_height=label_height, units=units)
+
+
+def _check_unfold_args(method: str, solver: str, n_across: Any, ruling_step: Any) -> int:
+    """Validate :func:`unfold`'s options; return ``n_across`` as an int."""
     if method not in ("auto", "exact", "least-squares"):
         raise InvalidInput(f"method must be 'auto', 'exact' or 'least-squares', got {method!r}")
     if solver not in ("lm", "scipy"):
         raise InvalidInput(f"solver must be 'lm' or 'scipy', got {solver!r}")
     if int(n_across) != n_across or n_across < 2:
         raise InvalidInput(f"n_across must be an integer >= 2, got {n_across!r}")
-    n_across = int(n_across)
     if ruling_step is not None and (int(ruling_step) != ruling_step or ruling_step < 1):
         raise InvalidInput(f"ruling_step must be a positive integer or None, got {ruling_step!r}")
-    limit = allowed_strain(material, max_strain)
+    return int(n_across)
+
+
+def _develop(strip: Strip, method: str, n_across: int, developable_tol: float,
+             max_nfev: int, solver: str) -> dict[str, Any]:
+    """Phase 1 of :func:`unfold`: the flat grid (exact development or least squares).
+
+    Returns ``grid3`` (k, n, 3), ``grid2`` (k, n, 2) in the development's own frame,
+    ``s_param`` (n,), ``edge_strain``, ``diag_strain``, ``row_strain`` and ``used``.
+    """
     pid = strip.id
     left, right = strip.left, strip.right
     k = len(left)
-    if units is None:
-        units = getattr(strip.surface, "units", None) or "mm"
-
     # exact development, seen from the side the strip normals point to
     fl, fr = _develop_rails(left, right, strip.normals)
     diag3 = np.linalg.norm(right[:-1] - left[1:], axis=1)
@@ -477,11 +497,19 @@ def unfold(strip: Strip, *, method: str = "auto", material: Any = None,
                                            solver)
         grid2 = q.reshape(k, n_across, 2)
         used = "least-squares"
-    n = len(s_param)
     rows3 = np.linalg.norm(np.diff(grid3, axis=0), axis=2).sum(0)
     rows2 = np.linalg.norm(np.diff(grid2, axis=0), axis=2).sum(0)
-    row_strain = rows2 / rows3 - 1.0
+    return {"grid3": grid3, "grid2": grid2, "s_param": s_param, "edge_strain": edge_strain,
+            "diag_strain": diag_strain, "row_strain": rows2 / rows3 - 1.0, "used": used}
 
+
+def _place_flat(strip: Strip, grid2: NDArray[np.float64], s_param: NDArray[np.float64]
+                ) -> dict[str, Any]:
+    """Phase 2 of :func:`unfold`: the centre line on the flat grid, and the grid moved
+    so that the centre line runs along +x (``grid2``, ``center2``, ``outline``
+    counter-clockwise, ``rails``, ``dev`` its largest |y|)."""
+    left, right = strip.left, strip.right
+    k, n = len(left), len(s_param)
     # centre line: each centre point at its parameter on the ruling
     w3 = strip.widths
     sc = np.einsum("ij,ij->i", strip.center - left, right - left) / (w3 * w3)
@@ -498,14 +526,22 @@ def unfold(strip: Strip, *, method: str = "auto", material: Any = None,
     x, y = outline[:, 0], outline[:, 1]
     if float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))) < 0:
         outline = outline[::-1]
-    dev = float(np.max(np.abs(center2[:, 1])))
-    mean_w = float(np.mean(w3))
+    return {"grid2": grid2, "center2": center2, "outline": outline, "rails": (rail_l, rail_r),
+            "dev": float(np.max(np.abs(center2[:, 1])))}
 
+
+def _mark_lines(grid3: NDArray[np.float64], grid2: NDArray[np.float64],
+                normals: NDArray[np.float64], ruling_step: int | None, fold_threshold: float
+                ) -> tuple[dict[str, list[NDArray[np.float64]]], list[int], list[int],
+                           NDArray[np.float64]]:
+    """Phase 3 of :func:`unfold`: rulings to mark and fold lines to score."""
+    k = len(grid2)
     lines: dict[str, list[NDArray[np.float64]]] = {}
+    sel: list[int] = []
     if ruling_step is not None:
         sel = sorted(set(range(0, k, int(ruling_step))) | {k - 1})
         lines["RULING"] = [grid2[i] for i in sel[1:-1]] if k > 2 else []
-    mountain, valley, fold_ang = _fold_lines(grid3, strip.normals, fold_threshold)
+    mountain, valley, fold_ang = _fold_lines(grid3, normals, fold_threshold)
     if mountain:
         lines["SCORE_MOUNTAIN"] = [grid2[i] for i in mountain]
     if valley:
@@ -513,7 +549,21 @@ def unfold(strip: Strip, *, method: str = "auto", material: Any = None,
     if "RULING" in lines and (mountain or valley):
         folds = set(mountain) | set(valley)
         lines["RULING"] = [grid2[i] for i in sel[1:-1] if i not in folds]
+    return lines, mountain, valley, fold_ang
 
+
+def _finish_panel(strip: Strip, dev: dict[str, Any], flat: dict[str, Any],
+                  lines: dict[str, list[NDArray[np.float64]]], mountain: list[int],
+                  valley: list[int], fold_ang: NDArray[np.float64], *, limit: float | None,
+                  check: bool, label: str | None, label_height: float, units: str
+                  ) -> FlatPanel:
+    """Phase 4 of :func:`unfold`: label, measures, meta, the panel, and its checks."""
+    pid = strip.id
+    edge_strain = dev["edge_strain"]
+    outline, center2 = flat["outline"], flat["center2"]
+    rail_l, rail_r = flat["rails"]
+    w3 = strip.widths
+    mean_w = float(np.mean(w3))
     max_s = float(np.max(np.abs(edge_strain)))
     admissible = None if limit is None else bool(max_s <= limit)
     text = flat_label(label if label is not None else pid)
@@ -521,16 +571,18 @@ def unfold(strip: Strip, *, method: str = "auto", material: Any = None,
     pos, height, fits = place_label(outline, text, max_height=check_positive(
         label_height, "label_height"), precision=0.05 * measures["min_rect_size"][1])
     meta: dict[str, Any] = {
-        "method": used, "strip_method": strip.method, "edge_strain": edge_strain,
-        "diagonal_strain": diag_strain, "row_strain": row_strain, "row_params": s_param,
-        "center_deviation": dev, "center_deviation_rel": dev / mean_w if mean_w else 0.0,
+        "method": dev["used"], "strip_method": strip.method, "edge_strain": edge_strain,
+        "diagonal_strain": dev["diag_strain"], "row_strain": dev["row_strain"],
+        "row_params": dev["s_param"],
+        "center_deviation": flat["dev"],
+        "center_deviation_rel": flat["dev"] / mean_w if mean_w else 0.0,
         "rails": (rail_l, rail_r), "allowed_strain": limit, "admissible": admissible,
         "kink_angles": fold_ang,
         "fold_angles": {"SCORE_MOUNTAIN": [-float(fold_ang[i - 1]) for i in mountain],
                         "SCORE_VALLEY": [float(fold_ang[i - 1]) for i in valley]},
         "width_min": float(w3.min()), "width_max": float(w3.max()),
         "length": float(np.sum(np.linalg.norm(np.diff(center2, axis=0), axis=1))),
-        "label_fits": fits, "n_rulings": k,
+        "label_fits": fits, "n_rulings": len(strip),
         "self_overlap": not Polygon(outline).is_valid,
     }
     meta.update(measures)
