@@ -371,7 +371,8 @@ def unfold(strip: Strip, *, method: str = "auto", material: Any = None,
         diagonals). ``"least-squares"``: least-distortion flattening of an
         ``n_across``-point grid per ruling. ``"auto"``: exact when every quad is
         planar to ``developable_tol`` (strain of its second diagonal), else
-        least squares.
+        least squares; where the least-squares outline would cross itself and the exact
+        one does not, exact (``meta["fallback"]`` says so).
     material : object, optional
         Material with constant ``C``; allowed strain ``C² / 2``.
     max_strain : float, optional
@@ -439,6 +440,15 @@ def unfold(strip: Strip, *, method: str = "auto", material: Any = None,
         units = getattr(strip.surface, "units", None) or "mm"
     dev = _develop(strip, method, n_across, developable_tol, max_nfev, solver)
     flat = _place_flat(strip, dev["grid2"], dev["s_param"])
+    if method == "auto" and dev["used"] == "least-squares" and \
+            not Polygon(flat["outline"]).is_valid:
+        # the least-distortion grid can fold its thin quads over (rulings a fraction of a
+        # millimetre apart on a rough mesh) where the exact development of the triangle
+        # strip, which keeps every triangle's orientation, gives a simple outline
+        ex = _develop(strip, "exact", n_across, developable_tol, max_nfev, solver)
+        fx = _place_flat(strip, ex["grid2"], ex["s_param"])
+        if Polygon(fx["outline"]).is_valid:
+            dev, flat = {**ex, "fallback": "exact: the least-squares outline crossed itself"}, fx
     lines, mountain, valley, fold_ang = _mark_lines(dev["grid3"], flat["grid2"],
                                                     strip.normals, ruling_step,
                                                     fold_threshold)
@@ -586,6 +596,8 @@ def _finish_panel(strip: Strip, dev: dict[str, Any], flat: dict[str, Any],
         "self_overlap": not Polygon(outline).is_valid,
     }
     meta.update(measures)
+    if "fallback" in dev:
+        meta["fallback"] = dev["fallback"]
     panel = FlatPanel(outline=outline, id=pid, center=center2, lines=lines, label=text,
                       label_pos=pos, label_height=height, max_strain=max_s, units=units,
                       meta=meta)
