@@ -180,3 +180,75 @@ def test_source_named_and_errors(tmp_path):
         source_curve(s, str(f), scale=1000.0)
     with pytest.raises(InvalidInput, match="does not exist"):
         source_curve(s, str(tmp_path / "nope.csv"))
+
+
+# ----------------------------------------------------------------------------- corpus causes
+def test_screen_merges_near_coincident_rulings_so_the_thick_panel_closes():
+    """lilium S3 had two rulings 2 µm apart: its thick solid was not closed."""
+    from fabkit.fabrication.checks import check_solids
+    from fabkit.thickening import thicken_strip
+    s = _square()
+    a = _straight_strip(s, [-400.0, 0.0, 0.0], [1, 0, 0], 400.0, 100.0, sid="S0")
+    twin = a.center[20] + [2e-6, 0.0, 0.0]
+
+    def ins(x, y):
+        return np.insert(np.asarray(x), 21, y, axis=0)
+
+    dup = Strip(ins(a.center, twin), ins(a.left, a.left[20] + [2e-6, 0, 0]),
+                ins(a.right, a.right[20] + [2e-6, 0, 0]), ins(a.normals, [0.0, 0.0, 1.0]),
+                id="S0", method="binormal", surface=s, meta={"width": 100.0})
+    (kept,), dropped = screen([dup], s, min_length=25.0)
+    assert not dropped and len(kept) == len(a) == 41
+    assert kept.meta["merged_rulings"] == 1
+    assert len(kept.meta["gaussian"]) in (len(kept), len(kept) - 1)  # recomputed
+    check_solids({"S0": thicken_strip(kept, 3.0)})     # raises when not closed
+
+
+def test_unfold_falls_back_to_the_exact_development_where_least_squares_folds_over():
+    """A binormal strip of the mountain_patch corpus mesh (tests/data/strips/README.md):
+    rulings down to 0.09 mm apart on a 20 mm strip; the least-distortion grid folds
+    thin quads over (its outline crosses itself), the exact development does not."""
+    import json
+    from pathlib import Path
+
+    from shapely.geometry import Polygon
+
+    from fabkit.fabrication.unfolding import unfold
+    d = json.loads((Path(__file__).parent / "data/strips/mountain_S3.json").read_text())
+    s = Strip(*(np.array(d[k]) for k in ("center", "left", "right", "normals")), id="S3")
+    ls = unfold(s, method="least-squares", check=False)
+    assert ls.meta["self_overlap"]
+    p = unfold(s, check=False)
+    assert p.meta["method"] == "exact" and "least-squares" in p.meta["fallback"]
+    assert Polygon(p.outline).is_valid and not p.meta["self_overlap"]
+    # the exact development keeps the rulings' lengths (triangle-strip edges)
+    L, R = p.meta["rails"]
+    assert np.allclose(np.linalg.norm(L - R, axis=1), s.widths, rtol=1e-9)
+
+
+def test_coverage_counts_a_filler_curve_by_its_own_panel_width():
+    """A straight curve at y = 10 across the 1000 mm square (50 mm grid): vertices
+    within half a panel width are covered; a filler with meta panel_width = W/2 covers
+    half the band."""
+    from fabkit.geometry.curves import SurfaceCurve
+    from fabkit.patterns.coverage import uncovered_regions
+    from fabkit.patterns.metrics import _coverage
+    from fabkit.patterns.pattern import as_surface_curve
+    s = _square()
+    x = np.linspace(-500.0, 500.0, 201)
+    c = as_surface_curve(s, np.stack([x, np.full_like(x, 10.0), np.zeros_like(x)], 1))
+    c = SurfaceCurve(c.points, c.faces, c.barycentric, c.tangents, c.normals, True,
+                     c.breakpoints, {**c.meta, "ends_on_boundary": [True, True]})
+    half = SurfaceCurve(c.points, c.faces, c.barycentric, c.tangents, c.normals, True,
+                        c.breakpoints, {**c.meta, "panel_width": 200.0})
+
+    def area(regs):
+        return sum(float(s.face_areas[r].sum()) for r in regs)
+
+    # W/2 = 200: vertex rows y = -150 … 200 covered, faces touching them span y in
+    # [-200, 250]: 550 mm of the 1000 stay bare; W/2 = 100: rows -50 … 100, bare 750 mm
+    assert area(uncovered_regions(s, [c], 400.0)) == pytest.approx(550_000.0, rel=1e-9)
+    assert area(uncovered_regions(s, [half], 400.0)) == pytest.approx(750_000.0, rel=1e-9)
+    # area share: full rows plus half of each row with one covered vertex line = W·L / A
+    assert _coverage(s, [c], 400.0)[0] == pytest.approx(0.4, rel=1e-9)
+    assert _coverage(s, [half], 400.0)[0] == pytest.approx(0.2, rel=1e-9)

@@ -254,17 +254,18 @@ def _solve(fn: Any, surface: Surface) -> Any:
 # ============================================================================ coverage
 def uncovered_regions(surface: Surface, curves: list[SurfaceCurve], width: float
                       ) -> list[NDArray[np.int64]]:
-    """Edge-connected sets of faces none of whose corners is within ``width / 2`` of a
-    curve (a curve's free ends do not cover past them), largest area first."""
+    """Edge-connected sets of faces none of whose corners is within half a panel width
+    of a curve (``width``, or the curve's ``meta["panel_width"]`` for a filler; a
+    curve's free ends do not cover past them), largest area first."""
     V = surface.vertices
-    d = np.full(len(V), np.inf)
+    d = np.full(len(V), np.inf)  # distance in half panel widths (a filler is narrower)
     for c in curves:
         di, foot = curve_distance(V, surface.vertex_normals, c)
         a, b = c.meta.get("ends_on_boundary") or end_on_boundary(surface, c)
         end = ((foot <= 1e-9) & (not a)) | ((foot >= len(c) - 1 - 1e-9) & (not b))
         di[end] = np.inf
-        d = np.minimum(d, di)
-    near = np.asarray(d <= 0.5 * width)
+        d = np.minimum(d, di / (0.5 * float(c.meta.get("panel_width") or width)))
+    near = np.asarray(d <= 1.0)
     bare = np.asarray(~near[surface.faces].any(axis=1), dtype=bool)
     unc = np.nonzero(bare)[0]
     if unc.size == 0:
@@ -396,8 +397,10 @@ def evolve_covering(surface: Surface, width: float, *, tolerance: float = 0.07,
     nws = list(first.neighbour_widths)
     filled: list[dict[str, Any]] = []
     bare: list[dict[str, Any]] = []
+    failed: list[tuple[NDArray[np.int64], str]] = []  # regions tried in vain, and why
     tried: set[tuple[int, int]] = set()
     min_area = 0.25 * width * width
+    sliver_area = 0.05 * width * width  # a filler strip a quarter width long, w/5 wide
     cov = float(first.metrics["coverage"])
     for rnd in range(max_rounds):
         if cov >= target or len(curves) >= max_curves:
@@ -407,8 +410,11 @@ def evolve_covering(surface: Surface, width: float, *, tolerance: float = 0.07,
             # a region is tried once; what a fill leaves of it is a new region
             key = (int(reg.min()), len(reg))
             area = float(surface.face_areas[reg].sum())
-            if area < min_area or key in tried:
+            if area < sliver_area or key in tried:
                 continue
+            # a sliver between diverging neighbours (too small for an evolution of its
+            # own) takes one filler strip of half the width along its own geodesic
+            sliver = area < min_area
             tried.add(key)
             grown = _grow(surface, reg, 1)
             pat = None
@@ -421,12 +427,18 @@ def evolve_covering(surface: Surface, width: float, *, tolerance: float = 0.07,
             w_fill = width
             try:
                 sub, _ = sub_surface(surface, grown, name=f"{surface.name}-gap")
-                src_sub = _region_source(sub, width)
+                src_sub = _region_source(sub, 0.5 * width if sliver else width)
             except (InvalidInput, GeometryError) as exc:
-                bare.append(_region_info(surface, reg, "no strip fits: "
-                                         + " ".join(str(exc).split())))
+                failed.append((reg, "no strip fits: " + " ".join(str(exc).split())))
                 continue
-            for w_try in (width, 0.5 * width):
+            if sliver:
+                if src_sub is not None and src_sub.length >= 0.25 * width:
+                    fill, fill_rows, w_fill = [src_sub], [[0]], 0.5 * width
+                    fill_nw = [np.full((len(src_sub), 2), np.nan)]
+                else:
+                    why = ("a sliver between diverging neighbour curves whose own geodesic "
+                           "is shorter than a panel's minimum (a quarter width)")
+            for w_try in () if sliver else (width, 0.5 * width):
                 try:
                     pat = _solve(lambda sub=sub, w_try=w_try, src_sub=src_sub: evolve(
                         sub, source=src_sub, width=w_try, tolerance=tolerance,
@@ -448,7 +460,7 @@ def evolve_covering(surface: Surface, width: float, *, tolerance: float = 0.07,
                         fill_nw = [np.full((len(src_sub), 2), np.nan)]
                         break
             if not fill:
-                bare.append(_region_info(surface, reg, f"no strip fits: {why}"))
+                failed.append((reg, f"no strip fits: {why}"))
                 continue
             k0 = len(curves)
             for c in fill:
@@ -477,13 +489,20 @@ def evolve_covering(surface: Surface, width: float, *, tolerance: float = 0.07,
             metrics[name] = m_all[name]
         metrics["n_curves"] = len(curves)
         metrics["curve_lengths"] = [float(c.length) for c in curves]
+    # what stays bare at the end, with the reason of a failed attempt on it (a region
+    # tried in vain early may have been filled from a neighbouring one later)
     for reg in uncovered_regions(surface, curves, width):
         area = float(surface.face_areas[reg].sum())
-        if not any(b["faces"] == len(reg) and abs(b["area"] - area) < 1e-9 for b in bare):
+        hits = [(np.intersect1d(reg, f).size, why) for f, why in failed]
+        hits = [h for h in hits if h[0] > 0]
+        if hits:
+            why = max(hits, key=lambda h: h[0])[1]
+        elif area < sliver_area:
             why = ("narrower than a strip: a sliver between diverging neighbour curves "
-                   "(the surface's Gaussian curvature)" if area < min_area else
-                   "the continuation found no room for a strip here")
-            bare.append(_region_info(surface, reg, why))
+                   "(the surface's Gaussian curvature)")
+        else:
+            why = "the continuation found no room for a strip here"
+        bare.append(_region_info(surface, reg, why))
     bare.sort(key=lambda b: -b["area"])
     metrics["continuation"] = filled
     metrics["uncovered"] = bare[:20]

@@ -230,8 +230,9 @@ def _coverage(surface: Surface, curves: list[SurfaceCurve], panel_width: float
         a, b = c.meta.get("ends_on_boundary") or end_on_boundary(surface, c)
         end = ((foot <= 1e-9) & (not a)) | ((foot >= len(c) - 1 - 1e-9) & (not b))
         di[end] = np.inf
-        d = np.minimum(d, di)
-    covered_v = d <= 0.5 * panel_width
+        # a filler curve of the coverage continuation carries its own (narrower) width
+        d = np.minimum(d, di / (0.5 * float(c.meta.get("panel_width") or panel_width)))
+    covered_v = d <= 1.0
     fa = surface.face_areas
     covered_f = covered_v[surface.faces].sum(1) / 3.0
     cov = float((covered_f * fa).sum() / fa.sum())
