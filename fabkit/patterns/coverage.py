@@ -500,6 +500,9 @@ def evolve_covering(surface: Surface, width: float, *, tolerance: float = 0.07,
         elif area < sliver_area:
             why = ("narrower than a strip: a sliver between diverging neighbour curves "
                    "(the surface's Gaussian curvature)")
+        elif cov >= target:
+            why = (f"not filled: the curves already cover {100 * cov:.1f} % of the surface "
+                   f"(target {100 * target:.0f} %)")
         else:
             why = "the continuation found no room for a strip here"
         bare.append(_region_info(surface, reg, why))
