@@ -254,17 +254,18 @@ def _solve(fn: Any, surface: Surface) -> Any:
 # ============================================================================ coverage
 def uncovered_regions(surface: Surface, curves: list[SurfaceCurve], width: float
                       ) -> list[NDArray[np.int64]]:
-    """Edge-connected sets of faces none of whose corners is within ``width / 2`` of a
-    curve (a curve's free ends do not cover past them), largest area first."""
+    """Edge-connected sets of faces none of whose corners is within half a panel width
+    of a curve (``width``, or the curve's ``meta["panel_width"]`` for a filler; a
+    curve's free ends do not cover past them), largest area first."""
     V = surface.vertices
-    d = np.full(len(V), np.inf)
+    d = np.full(len(V), np.inf)  # distance in half panel widths (a filler is narrower)
     for c in curves:
         di, foot = curve_distance(V, surface.vertex_normals, c)
         a, b = c.meta.get("ends_on_boundary") or end_on_boundary(surface, c)
         end = ((foot <= 1e-9) & (not a)) | ((foot >= len(c) - 1 - 1e-9) & (not b))
         di[end] = np.inf
-        d = np.minimum(d, di)
-    near = np.asarray(d <= 0.5 * width)
+        d = np.minimum(d, di / (0.5 * float(c.meta.get("panel_width") or width)))
+    near = np.asarray(d <= 1.0)
     bare = np.asarray(~near[surface.faces].any(axis=1), dtype=bool)
     unc = np.nonzero(bare)[0]
     if unc.size == 0:
@@ -297,6 +298,57 @@ def _grow(surface: Surface, faces: NDArray[np.int64], rings: int) -> NDArray[np.
         nb = surface.face_adjacency[mask]
         mask[nb[nb >= 0]] = True
     return np.nonzero(mask)[0]
+
+
+def _region_source(sub: Surface, width: float) -> SurfaceCurve | None:
+    """A source geodesic for a bare region, boundary to boundary.
+
+    The surface's default source (through the area centroid along the longest axis)
+    when it is at least a width long. On a curved or bent region the centroid lies off
+    the surface and its closest point can sit on the boundary, giving a geodesic of
+    zero length (the half tunnel's bare flank): then the source runs through the
+    region's innermost vertex (farthest from its boundary), along the one of the
+    region's two principal axes or their diagonals that gives the longest geodesic.
+    None when no geodesic could be traced.
+    """
+    from scipy.spatial import cKDTree
+
+    from fabkit.patterns import default_source
+    from fabkit.patterns.pattern import _trace_both
+    best: SurfaceCurve | None = None
+    try:
+        best = default_source(sub)
+    except (InvalidInput, GeometryError):
+        best = None
+    if best is not None and best.length >= width:
+        return best
+    V = sub.vertices
+    bnd = np.asarray(sub.is_boundary_vertex, dtype=bool)
+    if not bnd.any() or bnd.all():
+        return best
+    inner = np.nonzero(~bnd)[0]
+    d, _ = cKDTree(V[bnd]).query(V[inner])
+    loc = sub.locate(V[inner[int(np.argmax(d))]][None])
+    n = np.asarray(sub.normal_at(loc.faces, loc.barycentric))[0]
+    w = sub.vertex_areas
+    c = (w[:, None] * V).sum(0) / w.sum()
+    _, _, vt = np.linalg.svd((V - c) * np.sqrt(w)[:, None], full_matrices=False)
+    dirs = np.stack([vt[0], vt[1], vt[0] + vt[1], vt[0] - vt[1]])
+    dirs -= (dirs @ n)[:, None] * n
+    ok = np.linalg.norm(dirs, axis=1) > 1e-9
+    if not ok.any():
+        return best
+    dirs = dirs[ok] / np.linalg.norm(dirs[ok], axis=1, keepdims=True)
+    from fabkit.geometry.curves import Location
+    r = np.zeros(len(dirs), dtype=np.int64)
+    starts = Location(loc.faces[r], loc.barycentric[r], np.asarray(loc.points)[r],
+                      np.asarray(loc.distance)[r])
+    for cand in _trace_both(sub, starts, dirs, 2.0 * sub.diagonal):
+        if len(cand) >= 2 and (best is None or cand.length > best.length):
+            best = SurfaceCurve(cand.points, cand.faces, cand.barycentric, cand.tangents,
+                                cand.normals, cand.hit_boundary, cand.breakpoints,
+                                {**cand.meta, "method": "region_source"})
+    return best
 
 
 def evolve_covering(surface: Surface, width: float, *, tolerance: float = 0.07,
@@ -345,18 +397,24 @@ def evolve_covering(surface: Surface, width: float, *, tolerance: float = 0.07,
     nws = list(first.neighbour_widths)
     filled: list[dict[str, Any]] = []
     bare: list[dict[str, Any]] = []
-    tried: set[int] = set()
+    failed: list[tuple[NDArray[np.int64], str]] = []  # regions tried in vain, and why
+    tried: set[tuple[int, int]] = set()
     min_area = 0.25 * width * width
+    sliver_area = 0.05 * width * width  # a filler strip a quarter width long, w/5 wide
     cov = float(first.metrics["coverage"])
     for rnd in range(max_rounds):
         if cov >= target or len(curves) >= max_curves:
             break
         progress = False
         for reg in uncovered_regions(surface, curves, width)[:max_regions]:
-            key = int(reg.min())
+            # a region is tried once; what a fill leaves of it is a new region
+            key = (int(reg.min()), len(reg))
             area = float(surface.face_areas[reg].sum())
-            if area < min_area or key in tried:
+            if area < sliver_area or key in tried:
                 continue
+            # a sliver between diverging neighbours (too small for an evolution of its
+            # own) takes one filler strip of half the width along its own geodesic
+            sliver = area < min_area
             tried.add(key)
             grown = _grow(surface, reg, 1)
             pat = None
@@ -367,11 +425,23 @@ def evolve_covering(surface: Surface, width: float, *, tolerance: float = 0.07,
             fill_rows: list[list[int]] = []
             fill_nw: list[Any] = []
             w_fill = width
-            for w_try in (width, 0.5 * width):
+            try:
+                sub, _ = sub_surface(surface, grown, name=f"{surface.name}-gap")
+                src_sub = _region_source(sub, 0.5 * width if sliver else width)
+            except (InvalidInput, GeometryError) as exc:
+                failed.append((reg, "no strip fits: " + " ".join(str(exc).split())))
+                continue
+            if sliver:
+                if src_sub is not None and src_sub.length >= 0.25 * width:
+                    fill, fill_rows, w_fill = [src_sub], [[0]], 0.5 * width
+                    fill_nw = [np.full((len(src_sub), 2), np.nan)]
+                else:
+                    why = ("a sliver between diverging neighbour curves whose own geodesic "
+                           "is shorter than a panel's minimum (a quarter width)")
+            for w_try in () if sliver else (width, 0.5 * width):
                 try:
-                    sub, _ = sub_surface(surface, grown, name=f"{surface.name}-gap")
-                    pat = _solve(lambda sub=sub, w_try=w_try: evolve(
-                        sub, width=w_try, tolerance=tolerance,
+                    pat = _solve(lambda sub=sub, w_try=w_try, src_sub=src_sub: evolve(
+                        sub, source=src_sub, width=w_try, tolerance=tolerance,
                         max_curves=max(2, max_curves - len(curves))), sub)
                     fill, fill_rows = list(pat.curves), pat.params["rows"]
                     fill_nw = list(pat.neighbour_widths)
@@ -379,15 +449,18 @@ def evolve_covering(surface: Surface, width: float, *, tolerance: float = 0.07,
                     break
                 except (InvalidInput, GeometryError) as exc:
                     why = " ".join(str(exc).split())
-                    if "no room for a second curve" in why:
-                        # room for one strip only: the region's own source geodesic
-                        from fabkit.patterns import default_source
-                        one = default_source(sub)
-                        fill, fill_rows, w_fill = [one], [[0]], w_try
-                        fill_nw = [np.full((len(one), 2), np.nan)]
+                    one = src_sub is not None and src_sub.length >= 0.25 * width and (
+                        "no room for a second curve" in why
+                        or (w_try < width and "larger than the surface across" in why))
+                    if one:
+                        # room for one strip only: the region's own source geodesic,
+                        # clipped to the region's boundary by the panels (trim)
+                        assert src_sub is not None
+                        fill, fill_rows, w_fill = [src_sub], [[0]], w_try
+                        fill_nw = [np.full((len(src_sub), 2), np.nan)]
                         break
             if not fill:
-                bare.append(_region_info(surface, reg, f"no strip fits: {why}"))
+                failed.append((reg, f"no strip fits: {why}"))
                 continue
             k0 = len(curves)
             for c in fill:
@@ -416,13 +489,23 @@ def evolve_covering(surface: Surface, width: float, *, tolerance: float = 0.07,
             metrics[name] = m_all[name]
         metrics["n_curves"] = len(curves)
         metrics["curve_lengths"] = [float(c.length) for c in curves]
+    # what stays bare at the end, with the reason of a failed attempt on it (a region
+    # tried in vain early may have been filled from a neighbouring one later)
     for reg in uncovered_regions(surface, curves, width):
         area = float(surface.face_areas[reg].sum())
-        if not any(b["faces"] == len(reg) and abs(b["area"] - area) < 1e-9 for b in bare):
+        hits = [(np.intersect1d(reg, f).size, why) for f, why in failed]
+        hits = [h for h in hits if h[0] > 0]
+        if hits:
+            why = max(hits, key=lambda h: h[0])[1]
+        elif area < sliver_area:
             why = ("narrower than a strip: a sliver between diverging neighbour curves "
-                   "(the surface's Gaussian curvature)" if area < min_area else
-                   "the continuation found no room for a strip here")
-            bare.append(_region_info(surface, reg, why))
+                   "(the surface's Gaussian curvature)")
+        elif cov >= target:
+            why = (f"not filled: the curves already cover {100 * cov:.1f} % of the surface "
+                   f"(target {100 * target:.0f} %)")
+        else:
+            why = "the continuation found no room for a strip here"
+        bare.append(_region_info(surface, reg, why))
     bare.sort(key=lambda b: -b["area"])
     metrics["continuation"] = filled
     metrics["uncovered"] = bare[:20]
