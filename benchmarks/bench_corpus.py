@@ -9,6 +9,11 @@ read from a folder given with ``--large DIR`` holding the files named in ``LARGE
 Usage::
 
     python benchmarks/bench_corpus.py [--large DIR] [--only NAME ...]
+
+The suite's CLI assertions (exit 0, pattern coverage ≥ 0.95, overhang ≤ 1 mm, closed DXF
+outlines in mm) on the corpus meshes too slow for the ten-minute suite::
+
+    python -m pytest -m corpus_large tests/test_corpus.py
 """
 
 from __future__ import annotations

@@ -19,17 +19,20 @@ DATA = Path(__file__).parent / "data" / "meshes"
 
 #: file, --units, width, thickness, material, sheet
 PLATE = "12m x 3m"      # steel plate for the building-sized shells (wide strips: fast runs)
+#: runs of 20-55 s CPU each: `python -m pytest -m corpus_large tests/test_corpus.py`
+_LARGE = pytest.mark.corpus_large
 CORPUS = [
     ("hypar.obj", "m", "900mm", "4mm", "plywood", "2440x1220"),     # coarse Rhino export
-    ("tubemesh.off", "m", "2.5m", "6mm", "steel", PLATE),
+    pytest.param("tubemesh.off", "m", "2.5m", "6mm", "steel", PLATE, marks=_LARGE),
     ("inspired_mesh.obj", "m", "2.5m", "6mm", "steel", PLATE),      # freeform roof
-    ("lilium.obj", "m", "300mm", "3mm", "plywood", "2440x1220"),
+    pytest.param("lilium.obj", "m", "300mm", "3mm", "plywood", "2440x1220", marks=_LARGE),
     ("igloo.obj", "m", "300mm", "3mm", "plywood", "2440x1220"),
     # 1.5 m: at 2 m the input's 3.3 edges per width are not refined, and its coarse faces
     # (partly covered along the seams of diverging curves) hold pattern coverage at 0.945
-    ("halftunnel.off", "m", "1.5m", "6mm", "steel", PLATE),
+    pytest.param("halftunnel.off", "m", "1.5m", "6mm", "steel", PLATE, marks=_LARGE),
     ("minimal_surface_part.obj", "m", "200mm", "2mm", "plywood", "2440x1220"),
-    ("mountain_patch.obj", "cm", "20mm", "0.5mm", "polycarbonate", "600x400"),
+    pytest.param("mountain_patch.obj", "cm", "20mm", "0.5mm", "polycarbonate", "600x400",
+                 marks=_LARGE),
 ]
 
 
