@@ -16,6 +16,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from fabkit._util.stop import STOP
+
 if TYPE_CHECKING:  # pragma: no cover
     from fabkit.geometry.geodesics import GeodesicFrames
 
@@ -59,7 +61,9 @@ def run_walk_kernel(kernel: Any, fr: GeodesicFrames, face: NDArray[np.int64],
                      fr.corner_angle, fr.fan_start, fr.fan_corner, fr.fan_ptr, fr.theta,
                      fr.corner_vertex, np.ascontiguousarray(face), np.ascontiguousarray(p2),
                      np.ascontiguousarray(d2), np.ascontiguousarray(excl), lens, vtol, max_steps,
-                     ray, fo, w, do, fi, di, stopped, vev)
+                     ray, fo, w, do, fi, di, stopped, vev, STOP)
+        if cnt == -2:  # a SIGTERM asked the run to stop (fabkit._util.stop)
+            raise KeyboardInterrupt
         if cnt >= 0:
             return (ray[:cnt], fo[:cnt], w[:cnt], do[:cnt], fi[:cnt], di[:cnt]), stopped, vev
         cap *= 2
@@ -69,11 +73,13 @@ def _walk_kernel(S: Any, P: Any, U: Any, L: Any, twin: Any, rot: Any, bc: Any,
                  corner_start: Any, corner_angle: Any, fan_start: Any, fan_corner: Any,
                  fan_ptr: Any, theta: Any, corner_vertex: Any, face0: Any, p0: Any, d0: Any,
                  ex0: Any, lens: Any, vtol: float, max_steps: int, o_ray: Any, o_fo: Any,
-                 o_w: Any, o_do: Any, o_fi: Any, o_di: Any, stopped: Any, vev: Any) -> int:
+                 o_w: Any, o_do: Any, o_fi: Any, o_di: Any, stopped: Any, vev: Any,
+                 stop: Any) -> int:
     """The walk of :func:`_walk`, one ray after another (compiled by numba).
 
     Same rules, same tie-breaking; writes ray-major records and returns their
-    count, or -1 when the buffers are too small.
+    count, or -1 when the buffers are too small, or -2 when ``stop[0]`` (the stop flag
+    :data:`fabkit._util.stop.STOP`, polled at each ray and every 4096 steps) was set.
     """
     cap = o_ray.shape[0]
     cnt = 0
@@ -97,6 +103,8 @@ def _walk_kernel(S: Any, P: Any, U: Any, L: Any, twin: Any, rot: Any, bc: Any,
         cnt += 1
         step = 0
         while True:
+            if (step & 4095) == 0 and stop[0] != 0:
+                return -2
             if cnt >= cap:
                 return -1
             o_ray[cnt] = r
