@@ -5,7 +5,7 @@ import sys
 # the SIGTERM handler goes in before the heavy imports, so a SIGTERM at any point unwinds
 from fabkit.run import signals
 
-signals.install()
+signals.install(watchdog=True)
 
 try:
     from fabkit.run.cli import main

@@ -15,9 +15,10 @@ import os
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from fabkit.errors import LimitExceeded
+from fabkit.errors import InvalidInput, LimitExceeded
 
-__all__ = ["Limits", "Tolerance", "check_count", "check_output_size", "limits", "set_limits", "tol"]
+__all__ = ["Limits", "Tolerance", "check_count", "check_file_size", "check_output_size", "limits",
+           "set_limits", "tol"]
 
 
 
@@ -65,16 +66,36 @@ class Limits:
     Attributes
     ----------
     max_faces : int
-        Largest mesh accepted (faces).
+        Largest mesh accepted (faces), checked from the file's header or face lines
+        before it is parsed. One million: the heat-method distance solver (potpourri3d)
+        needs about 3.5 GB there and failed with ``bad_alloc`` at 7 GB on 2M faces.
     max_panels : int
         Most strip panels or origami facets in one run.
     max_output_mb : int
         Largest total size of a run's output folder, in MiB.
+    max_input_mb : int
+        Largest mesh or CAD file read, in MiB, checked before parsing (a 1 GB garbage
+        OBJ took 6.9 GB of memory in trimesh).
+    max_crease_mb : int
+        Largest crease-pattern file (FOLD, SVG, ORIPA, DXF) read, in MiB.
+    max_segments : int
+        Most line segments in one crease-pattern drawing (SVG, ORIPA, DXF).
+    max_pairs : int
+        Most pairs of segments whose boxes overlap, counted (in bounded chunks) before
+        the drawing is split into a planar graph: each pair costs about 200 bytes there
+        and may add a vertex (a 4,000-line grid has 4M pairs, 4M crossings).
+    max_elements : int
+        Most vertices, edges or faces in a FOLD file (each counted on its own).
     """
 
-    max_faces: int = _env("FABKIT_MAX_FACES", 5_000_000)
+    max_faces: int = _env("FABKIT_MAX_FACES", 1_000_000)
     max_panels: int = _env("FABKIT_MAX_PANELS", 20_000)
     max_output_mb: int = _env("FABKIT_MAX_OUTPUT_MB", 4096)
+    max_input_mb: int = _env("FABKIT_MAX_INPUT_MB", 256)
+    max_crease_mb: int = _env("FABKIT_MAX_CREASE_MB", 32)
+    max_segments: int = _env("FABKIT_MAX_SEGMENTS", 10_000)
+    max_pairs: int = _env("FABKIT_MAX_PAIRS", 1_000_000)
+    max_elements: int = _env("FABKIT_MAX_ELEMENTS", 200_000)
 
 
 limits = Limits()
@@ -93,6 +114,31 @@ def check_count(what: str, n: int, limit: int) -> None:
         raise LimitExceeded(f"{what}: {n} is more than the limit of {limit}; raise the limit "
                             f"(fabkit.settings.set_limits or FABKIT_MAX_{what.upper()}) or make "
                             "the input smaller")
+
+
+def check_file_size(path: str | os.PathLike[str], what: str, limit_mb: int, env: str) -> int:
+    """Refuse, before it is opened for parsing, a file that is not a regular file (a FIFO
+    or device would block or never end) or is larger than ``limit_mb`` MiB; return its
+    size in bytes."""
+    import stat as _stat
+    p = Path(path)
+    try:
+        st = p.stat()
+    except OSError as exc:
+        raise InvalidInput(f"{what} {_short(p)} cannot be read: {exc.strerror}") from None
+    if not _stat.S_ISREG(st.st_mode):
+        raise InvalidInput(f"{what} {_short(p)} is not a regular file (a pipe, device or "
+                           "socket); give a file")
+    if st.st_size > limit_mb * 2**20:
+        raise LimitExceeded(f"{what} {_short(p)} is {st.st_size / 2**20:.1f} MiB, more than "
+                            f"the limit of {limit_mb} MiB; make the file smaller or raise "
+                            f"the limit ({env} or fabkit.settings.set_limits)")
+    return st.st_size
+
+
+def _short(p: Path, n: int = 120) -> str:
+    s = repr(str(p))
+    return s if len(s) <= n else s[: n - 5] + "…'"
 
 
 def check_output_size(folder: str | os.PathLike[str], limit_mb: int | None = None) -> int:

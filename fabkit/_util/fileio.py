@@ -99,6 +99,26 @@ LOCK_WAIT = False
 _HIDDEN = ".fabkit"  # every name fabkit keeps for itself inside an output folder starts so
 
 
+#: signals held back while the lock and staging are made and during a commit (SIGALRM is
+#: the per-job timeout of a batch worker)
+_HELD = {signal.SIGTERM, signal.SIGINT, signal.SIGALRM}
+
+#: output folders open in this process (their staging folders), for the SIGTERM watchdog
+_LIVE: dict[int, OutputDir] = {}
+#: commits under way in this process (the watchdog never ends the process inside one)
+_COMMITTING = [0]
+
+
+def live_staging() -> list[Path]:
+    """Staging folders of the output folders open in this process."""
+    return [o.staging for o in list(_LIVE.values()) if o.staging != o.root]
+
+
+def committing() -> bool:
+    """Whether a commit is under way in this process (then it must finish or be undone)."""
+    return _COMMITTING[0] > 0
+
+
 def set_lock_wait(wait: bool) -> None:
     """Whether :class:`OutputDir` waits for a busy folder (True) or refuses at once."""
     global LOCK_WAIT
@@ -148,10 +168,11 @@ class OutputDir:
         # SIGTERM / SIGINT are held back while the lock and the staging folder are made
         # (in this thread; where another thread takes the signal, the handler's exception
         # still lands here, and the staging is removed again)
-        old_sigs = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM, signal.SIGINT})
+        old_sigs = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD)
         try:
             try:
                 self._open(claims)
+                _LIVE[id(self)] = self
             finally:
                 signal.pthread_sigmask(signal.SIG_SETMASK, old_sigs)  # a held signal lands
         except BaseException as exc:
@@ -220,6 +241,7 @@ class OutputDir:
         self._lock_fd = fd
 
     def _release(self) -> None:
+        _LIVE.pop(id(self), None)
         if self._lock_fd is not None:
             with contextlib.suppress(OSError):
                 os.close(self._lock_fd)  # closing the descriptor drops the flock
@@ -311,10 +333,11 @@ class OutputDir:
                 raise ExportError(_clash(self.root, rel))
         tok = self.staging.name[len(_HIDDEN + "-stage-"):]
         aside = self.root / f"{_HIDDEN}-old-{tok}"
-        old_sigs = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM, signal.SIGINT})
+        old_sigs = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD)
         moved: list[str] = []
         placed: list[str] = []
         made: list[Path] = []
+        _COMMITTING[0] += 1
         try:
             try:
                 aside.mkdir()
@@ -357,6 +380,7 @@ class OutputDir:
                         (self.root / d).rmdir()
             shutil.rmtree(self.staging, ignore_errors=True)
         finally:
+            _COMMITTING[0] -= 1
             signal.pthread_sigmask(signal.SIG_SETMASK, old_sigs)
         self._created = False
         self._release()

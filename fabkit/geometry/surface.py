@@ -174,6 +174,7 @@ class Surface:
         if p.is_dir():
             raise InvalidInput(f"mesh file {str(p)!r} is a folder, expected a file")
         ext = p.suffix.lower().lstrip(".")
+        _preflight(p, ext, max_faces)  # size and face count before any parser allocates
         if ext in CAD_FORMATS:
             import importlib
             # OCP and rhino3dm live under exporters/; the reader is looked up by name
@@ -566,3 +567,21 @@ def weld(vertices: NDArray[np.float64], faces: NDArray[Any],
     if f.size and (f.min() < 0 or f.max() >= len(v)):
         return v, f.astype(np.int64)  # Surface() reports the bad indices
     return v[first], inverse.reshape(-1)[f].astype(np.int64)
+
+
+def _preflight(p: Path, ext: str, max_faces: int | None) -> None:
+    """Refuse a file too large to read, or one that declares more faces than the limit,
+    before it is parsed (fabkit.settings: max_input_mb, max_faces)."""
+    from fabkit import settings
+    from fabkit._util.meshfile import face_count_hint
+    from fabkit.errors import LimitExceeded
+    lim = settings.limits
+    settings.check_file_size(p, "mesh file", lim.max_input_mb, "FABKIT_MAX_INPUT_MB")
+    if ext not in MESH_FORMATS:
+        return
+    n = face_count_hint(p, ext)
+    cap = lim.max_faces if max_faces is None else max_faces
+    if n is not None and n > cap:
+        raise LimitExceeded(f"mesh file {str(p)[-100:]!r} has {n} faces, more than the limit "
+                            f"max_faces={cap}; decimate it, or raise the limit "
+                            "(FABKIT_MAX_FACES or fabkit.settings.set_limits)")

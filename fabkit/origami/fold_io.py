@@ -65,6 +65,9 @@ def load(path: str | os.PathLike[str], **kw: Any) -> CreaseMesh:
         raise InvalidInput(f"crease pattern file {str(p)!r} does not exist")
     if p.is_dir():
         raise InvalidInput(f"crease pattern file {str(p)!r} is a folder, expected a file")
+    from fabkit import settings
+    settings.check_file_size(p, "crease pattern file", settings.limits.max_crease_mb,
+                             "FABKIT_MAX_CREASE_MB")
     ext = p.suffix.lower()
     if ext == ".svg":
         from fabkit.origami.svg_io import load_svg
@@ -93,7 +96,43 @@ def load(path: str | os.PathLike[str], **kw: Any) -> CreaseMesh:
     except json.JSONDecodeError as exc:
         raise InvalidInput(f"FOLD file {str(p)!r} is not valid JSON (truncated?): {exc.msg} "
                            f"at line {exc.lineno} column {exc.colno}") from None
+    except ValueError as exc:  # an integer of more than 4300 digits
+        raise InvalidInput(f"FOLD file {str(p)!r} holds a number that cannot be read: "
+                           f"{str(exc)[:120]}") from None
     return from_fold(data, source=str(p), **kw)
+
+
+#: largest coordinate magnitude read (model units): 1e9 mm is 1000 km; squares of
+#: larger values overflow the distance computations of the planar graph
+MAX_COORD = 1e9
+
+
+def _check_sizes(data: dict[str, Any], source: str) -> None:
+    """Refuse element counts over ``limits.max_elements`` before anything is built."""
+    from fabkit.errors import LimitExceeded
+    from fabkit.settings import limits
+    for key in ("vertices_coords", "edges_vertices", "faces_vertices"):
+        v = data.get(key)
+        if isinstance(v, list) and len(v) > limits.max_elements:
+            raise LimitExceeded(f"{source}: {key} has {len(v)} entries, more than the limit "
+                                f"max_elements={limits.max_elements}; raise it "
+                                "(FABKIT_MAX_ELEMENTS or fabkit.settings.set_limits)")
+
+
+def check_coords(coords: Any, source: str) -> None:
+    """Refuse coordinates that are not real numbers or whose magnitude exceeds
+    :data:`MAX_COORD` (the name of the file and the first bad vertex in the message)."""
+    try:
+        a = np.asarray(coords, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        return                                # CreaseMesh reports the shape / type
+    if a.size and np.all(np.isfinite(a)):
+        big = np.nonzero(np.abs(a.reshape(len(a), -1)).max(axis=1) > MAX_COORD)[0]
+        if big.size:
+            raise InvalidInput(f"{source}: vertex {int(big[0])} has a coordinate of magnitude "
+                               f"{float(np.abs(a[big[0]]).max()):.3g}, more than {MAX_COORD:g}; "
+                               "the drawing's units are off (scale it down)", ids=big.tolist(),
+                               kind="vertices")
 
 
 def _key(data: dict[str, Any], name: str) -> Any:
@@ -158,10 +197,12 @@ def from_fold(data: Any, *, source: str = "FOLD data", units: str | None = None,
                            f"got {type(data).__name__}")
     if frame:
         data = _frame(data, int(frame), source)
+    _check_sizes(data, source)
     coords = _key(data, "vertices_coords")
     if not isinstance(coords, list) or not coords:
         raise InvalidInput(f"{source}: vertices_coords is missing or empty; a crease pattern "
                            "needs vertex coordinates")
+    check_coords(coords, source)
     faces = _key(data, "faces_vertices")
     edges = _key(data, "edges_vertices")
     asg = _key(data, "edges_assignment")

@@ -211,6 +211,8 @@ def crease_from_segments(segments: ArrayLike, letters: Sequence[str], *,
     tol_snap = 1e-4 * diag if snap is None else float(snap)
     if not (math.isfinite(tol_snap) and tol_snap > 0):
         raise InvalidInput(f"snap must be > 0, got {snap!r}")
+    from fabkit.origami.svg_io import check_drawing
+    check_drawing(S, tol_snap, source or "the drawing")
     keep = np.nonzero(length > tol_snap)[0]  # ORIPA drops zero-length lines too
     order = sorted(keep.tolist(), key=lambda i: _PRIORITY[lab[i]])
     coords, edges, elab = node_segments(S[order], tol_snap,

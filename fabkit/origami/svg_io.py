@@ -24,11 +24,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from fabkit.errors import InvalidInput
+from fabkit.errors import InvalidInput, LimitExceeded
 from fabkit.origami.crease import CreaseMesh
 from fabkit.origami.planar import node_segments
 
-__all__ = ["SVG_COLOURS", "load_svg"]
+__all__ = ["SVG_COLOURS", "check_drawing", "count_overlapping_pairs", "load_svg"]
 
 #: Origami Simulator's colours and the FOLD letters they stand for.
 SVG_COLOURS = {(0, 0, 0): "B", (255, 0, 0): "M", (0, 0, 255): "V", (0, 255, 0): "C",
@@ -278,6 +278,8 @@ def load_svg(path: str | os.PathLike[str], *, snap: float | None = None,
         raise InvalidInput(f"SVG file {str(p)!r} holds no lines in Origami Simulator's colours "
                            "(black border, red mountain, blue valley, green cut, yellow facet, "
                            "magenta undriven)")
+    n_seg = sum(len(P) - 1 for P, _, _ in segs)
+    _check_count(n_seg, f"SVG file {str(p)[-100:]!r}")
     seg_list = []
     labels: list[tuple[str, float]] = []
     for P, letter, op in segs:
@@ -285,10 +287,13 @@ def load_svg(path: str | os.PathLike[str], *, snap: float | None = None,
             seg_list.append((a, b))
             labels.append((letter, op))
     S = np.asarray(seg_list, dtype=np.float64)
-    diag = float(np.linalg.norm(S.reshape(-1, 2).max(0) - S.reshape(-1, 2).min(0))) or 1.0
-    tol_snap = 1e-4 * diag if snap is None else float(snap)
+    diag = float(np.linalg.norm(S.reshape(-1, 2).max(0) - S.reshape(-1, 2).min(0)))
+    if not math.isfinite(diag):
+        diag = 1.0                              # check_drawing names the bad coordinates
+    tol_snap = 1e-4 * (diag or 1.0) if snap is None else float(snap)
     if not (math.isfinite(tol_snap) and tol_snap > 0):
         raise InvalidInput(f"snap must be > 0, got {snap!r}")
+    check_drawing(S, tol_snap, f"SVG file {str(p)[-100:]!r}")
     # border and facet lines must not override creases where they overlap
     prio = {"M": 0, "V": 0, "U": 1, "C": 2, "F": 3, "B": 4}
     order = sorted(range(len(labels)), key=lambda i: prio[labels[i][0]])
@@ -301,13 +306,18 @@ def load_svg(path: str | os.PathLike[str], *, snap: float | None = None,
              else 0.0 for lab in elab]
     if units is None:
         w = root.get("width", "")
-        m = re.match(r"\s*[-+0-9.eE]+\s*([a-z]+)?", w)
-        unit = m.group(1) if m and m.group(1) in _LENGTH_UNITS else "px"
+        m = re.fullmatch(r"\s*(" + _NUM.pattern + r")\s*([a-z]*)\s*", w)
+        unit = m.group(2) if m and m.group(2) in _LENGTH_UNITS else "px"
         vb = root.get("viewBox")
         if unit != "px" and vb and m:
-            width_num = float(_NUM.findall(w)[0])
-            vbw = [float(v) for v in _NUM.findall(vb)][2]
-            coords = coords * (width_num / vbw)
+            width_num = float(m.group(1))
+            box = [float(v) for v in _NUM.findall(vb)]
+            if len(box) != 4 or not all(math.isfinite(v) for v in box) or box[2] <= 0 \
+                    or box[3] <= 0 or not (math.isfinite(width_num) and width_num > 0):
+                raise InvalidInput(f"SVG file {str(p)[-100:]!r}: viewBox={vb[:60]!r} with "
+                                   f"width={w[:30]!r} cannot scale the drawing; give four "
+                                   "numbers 'min-x min-y width height' with width, height > 0")
+            coords = coords * (width_num / box[2])
         units = unit
     # boundary edges that are not drawn black (a crease on the rim) become "B"
     mesh = CreaseMesh(coords, edges, asg, None, edges_fold_angle=angle, units=units,
@@ -323,6 +333,80 @@ def load_svg(path: str | os.PathLike[str], *, snap: float | None = None,
                           [f.tolist() for f in mesh.faces_vertices], edges_fold_angle=fa,
                           units=units, fields=dict(mesh.fields))
     return mesh
+
+
+def _check_count(n_seg: int, source: str) -> None:
+    from fabkit.settings import limits
+    if n_seg > limits.max_segments:
+        raise LimitExceeded(f"{source} draws {n_seg} line segments, more than the limit "
+                            f"max_segments={limits.max_segments}; simplify the drawing (curves "
+                            "are read as their chords) or raise the limit (FABKIT_MAX_SEGMENTS)")
+
+
+def check_drawing(segments: NDArray[np.float64], snap: float, source: str) -> None:
+    """Refuse a drawing before it is split into a planar graph: more segments than
+    ``limits.max_segments``, coordinates that are not finite or beyond
+    :data:`fabkit.origami.fold_io.MAX_COORD`, or more overlapping pairs of segments than
+    ``limits.max_pairs`` (:func:`count_overlapping_pairs`).
+
+    Parameters
+    ----------
+    segments : (s, 2, 2) float
+        Segment end points.
+    snap : float
+        Weld distance (the boxes grow by it).
+    source : str
+        What to call the drawing in messages.
+    """
+    from fabkit.origami.fold_io import check_coords
+    from fabkit.settings import limits
+    S = np.asarray(segments, dtype=np.float64).reshape(-1, 2, 2)
+    _check_count(len(S), source)
+    if not np.all(np.isfinite(S)):
+        raise InvalidInput(f"{source} has coordinates that are not finite numbers (a "
+                           "transform or a value out of range)")
+    check_coords(S.reshape(-1, 2), source)
+    pairs = count_overlapping_pairs(S, snap, limits.max_pairs)
+    if pairs > limits.max_pairs:
+        raise LimitExceeded(f"{source}: more than {limits.max_pairs} pairs of its {len(S)} "
+                            "segments overlap or cross, each a possible vertex of the crease "
+                            "graph (a dense grid or a zigzag path); simplify the drawing or "
+                            "raise the limit (FABKIT_MAX_PAIRS)")
+
+
+def count_overlapping_pairs(segments: NDArray[np.float64], pad: float, stop_after: int) -> int:
+    """Pairs of segments whose bounding boxes (grown by ``pad``) overlap: the work the
+    planar-graph split (:func:`fabkit.origami.planar.node_segments`) would allocate for.
+
+    Counted with a shapely STRtree, in chunks of queries so that memory stays bounded;
+    the count stops once it exceeds ``stop_after`` (then the returned number is only a
+    lower bound).
+
+    Parameters
+    ----------
+    segments : (s, 2, 2) float
+        Segment end points.
+    pad : float
+        Added on every side of each box (the weld distance).
+    stop_after : int
+        Stop counting past this many pairs.
+    """
+    import shapely
+    seg = np.asarray(segments, dtype=np.float64).reshape(-1, 2, 2)
+    lo = np.minimum(seg[:, 0], seg[:, 1]) - pad
+    hi = np.maximum(seg[:, 0], seg[:, 1]) + pad
+    boxes = shapely.box(lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1])
+    tree = shapely.STRtree(boxes)
+    n = len(boxes)
+    total = 0
+    # each query returns at most `chunk` × n pairs: keep that under ~4M (64 MB of indices)
+    chunk = max(1, min(n, 4_000_000 // max(n, 1)))
+    for i in range(0, n, chunk):
+        got = tree.query(boxes[i:i + chunk])
+        total += int(np.count_nonzero(got[0] + i != got[1]))  # ordered, without self-pairs
+        if total // 2 > stop_after:  # each unordered pair is met at most twice
+            break
+    return total // 2
 
 
 def _merge_collinear(coords: NDArray[np.float64], edges: NDArray[np.int64], labels: list[Any],

@@ -8,9 +8,13 @@ its wall time. A failed job leaves no folder behind.
 
 from __future__ import annotations
 
+import contextlib
 import json
+import math
 import multiprocessing
 import os
+import signal
+import threading
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -25,26 +29,87 @@ from fabkit.run.jobs import Job
 __all__ = ["BatchResult", "run_batch", "run_one"]
 
 
-def run_one(job_json: str, out_dir: str) -> dict[str, Any]:
+class JobTimeout(Exception):
+    """A job ran past its time (raised in the worker by the alarm)."""
+
+
+def _on_alarm(signum: int, frame: Any) -> None:
+    from fabkit._util.stop import request_stop
+    request_stop()  # compiled kernels return; the alarm's exception unwinds the rest
+    raise JobTimeout
+
+
+def run_one(job_json: str, out_dir: str, timeout: float | None = None) -> dict[str, Any]:
     """Run one job given as JSON; never raises (the outcome is in the dict).
 
     Importable at module level so process pools and Dask workers can call it.
+    ``timeout`` (seconds) ends the job with an error (its output folder stays as it
+    was) where this runs in a process's main thread (local workers); on Dask the
+    client stops waiting instead (:func:`run_batch`).
     """
+    from fabkit._util.stop import clear_stop
     from fabkit.run.pipeline import run_job
     t0 = time.perf_counter()
+    armed = (timeout is not None and threading.current_thread() is threading.main_thread())
+    old = None
+    if armed:
+        clear_stop()
+        old = signal.signal(signal.SIGALRM, _on_alarm)
+        signal.setitimer(signal.ITIMER_REAL, float(timeout))  # type: ignore[arg-type]
     try:
         job = Job.model_validate_json(job_json)
         report = run_job(job, Path(out_dir))
         return {"name": job.name, "ok": True, "error": None, "out": out_dir,
                 "seconds": time.perf_counter() - t0,
                 "files": len(report.get("files", []))}
+    except JobTimeout:
+        return _timed_out(job_json, timeout, time.perf_counter() - t0)
     except FabkitError as exc:
         return {"name": _name(job_json), "ok": False, "error": " ".join(str(exc).split()),
                 "kind": type(exc).__name__, "out": None, "seconds": time.perf_counter() - t0}
     except Exception as exc:  # an internal error in one job must not sink the batch
+        if armed and isinstance(exc.__context__, JobTimeout):
+            return _timed_out(job_json, timeout, time.perf_counter() - t0)
         return {"name": _name(job_json), "ok": False,
-                "error": f"internal error: {type(exc).__name__}: {exc}", "kind": "internal",
-                "out": None, "seconds": time.perf_counter() - t0}
+                "error": f"internal error: {type(exc).__name__}: {str(exc)[:300]}",
+                "kind": "internal", "out": None, "seconds": time.perf_counter() - t0}
+    finally:
+        if armed:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, old)
+            clear_stop()
+
+
+def _timed_out(job_json: str, timeout: float | None, seconds: float) -> dict[str, Any]:
+    return {"name": _name(job_json), "ok": False,
+            "error": f"timed out after {timeout:g} s (--job-timeout); its output folder was "
+                     "left as it was", "kind": "timeout", "out": None, "seconds": seconds}
+
+
+def _worker_init(parent: int | None = None) -> None:
+    """In each local worker: SIGTERM unwinds the job (its staging is removed), and the
+    worker ends when its parent does — PR_SET_PDEATHSIG on Linux, and a thread that
+    notices the parent's pid change elsewhere (a worker busy with a long job never reads
+    the pool's queue, so the closed queue alone does not end it)."""
+    from fabkit.run import signals
+    signals.install(watchdog=True)
+    if parent is None:
+        parent = os.getppid()
+    try:
+        import ctypes
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGTERM, 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):
+        pass
+
+    def watch() -> None:
+        while True:
+            if os.getppid() != parent:  # also a parent gone before prctl was called
+                os.kill(os.getpid(), signal.SIGTERM)
+                return
+            time.sleep(0.5)
+
+    threading.Thread(target=watch, name="fabkit-parent-watch", daemon=True).start()
 
 
 def _name(job_json: str) -> str:
@@ -74,7 +139,9 @@ class BatchResult:
 
 def run_batch(jobs: Sequence[Job], out: str | os.PathLike[str], workers: int = 2,
               scheduler: str | None = None,
-              progress: Callable[[dict[str, Any]], None] | None = None) -> BatchResult:
+              progress: Callable[[dict[str, Any]], None] | None = None,
+              job_timeout: float | None = None,
+              connect_timeout: float = 10.0) -> BatchResult:
     """Run jobs in parallel; each writes ``out/<name>/``; ``out/batch.json`` summarises.
 
     Parameters
@@ -89,11 +156,20 @@ def run_batch(jobs: Sequence[Job], out: str | os.PathLike[str], workers: int = 2
         submitted there instead of to local processes.
     progress : callable, optional
         Called with each job's result dict as it finishes.
+    job_timeout : float, optional
+        Seconds one job may run; past it the job fails with ``kind == "timeout"`` and
+        the others go on (local workers stop the job; on Dask the client stops waiting
+        for it and cancels it).
+    connect_timeout : float
+        Seconds to wait for the Dask scheduler to answer (a server that accepts the
+        connection and never answers is refused after this).
     """
     if not jobs:
         raise InvalidInput("a batch needs at least one job")
     if workers < 1:
         raise InvalidInput(f"workers must be >= 1, got {workers}")
+    if job_timeout is not None and not (math.isfinite(job_timeout) and job_timeout > 0):
+        raise InvalidInput(f"job timeout must be > 0 seconds, got {job_timeout!r}")
     root = Path(out)
     if not root.parent.exists():
         raise InvalidInput(f"cannot create batch folder {str(root)!r}: its parent does not exist")
@@ -102,18 +178,19 @@ def run_batch(jobs: Sequence[Job], out: str | os.PathLike[str], workers: int = 2
     t0 = time.perf_counter()
     results: list[dict[str, Any]]
     if scheduler is not None:
-        results = _dask(payload, scheduler, progress)
+        results = _dask(payload, scheduler, progress, job_timeout, connect_timeout)
     elif workers == 1 or len(jobs) == 1:
         results = []
         for args in payload:
-            r = run_one(*args)
+            r = run_one(*args, timeout=job_timeout)
             results.append(r)
             if progress:
                 progress(r)
     else:
         ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx) as pool:
-            futures = [pool.submit(run_one, *args) for args in payload]
+        with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx,
+                                 initializer=_worker_init, initargs=(os.getpid(),)) as pool:
+            futures = [pool.submit(run_one, *args, timeout=job_timeout) for args in payload]
             results = []
             for f in futures:
                 r = f.result()
@@ -131,10 +208,48 @@ def run_batch(jobs: Sequence[Job], out: str | os.PathLike[str], workers: int = 2
     return res
 
 
+def _connect(address: str, timeout: float) -> Any:
+    """A Dask client, or InvalidInput when the scheduler does not answer in ``timeout``
+    seconds. ``Client(timeout=...)`` alone hung 420 s on a server that accepts the
+    connection and never answers; the client is made in a daemon thread and abandoned
+    (closed once it arrives) past the deadline."""
+    from distributed import Client
+    box: dict[str, Any] = {}
+    gave_up = threading.Event()
+
+    def make() -> None:
+        try:
+            c = Client(address, timeout=timeout, set_as_default=False)
+        except BaseException as exc:
+            box["error"] = exc
+            return
+        if gave_up.is_set():
+            with contextlib.suppress(Exception):
+                c.close(timeout=1)
+        box["client"] = c
+
+    t = threading.Thread(target=make, name="fabkit-dask-connect", daemon=True)
+    t.start()
+    t.join(timeout + 2.0)
+    if t.is_alive():
+        gave_up.set()
+        raise InvalidInput(f"the Dask scheduler at {address[:100]!r} did not answer within "
+                           f"{timeout:g} s; check the address and that the scheduler runs")
+    if "error" in box:
+        exc = box["error"]
+        if isinstance(exc, (OSError, TimeoutError, ValueError)):
+            raise InvalidInput(f"could not connect to the Dask scheduler at {address[:100]!r}: "
+                               f"{str(exc)[:200]}") from None
+        raise exc
+    return box["client"]
+
+
 def _dask(payload: list[tuple[str, str]], address: str,
-          progress: Callable[[dict[str, Any]], None] | None) -> list[dict[str, Any]]:
+          progress: Callable[[dict[str, Any]], None] | None,
+          job_timeout: float | None = None,
+          connect_timeout: float = 10.0) -> list[dict[str, Any]]:
     try:
-        from distributed import Client, as_completed
+        from distributed import as_completed
     except ImportError:
         raise InvalidInput("--scheduler needs dask.distributed: pip install 'fabkit[dask]'"
                            ) from None
@@ -142,20 +257,27 @@ def _dask(payload: list[tuple[str, str]], address: str,
                                                                  "wss", "ucx"):
         raise InvalidInput(f"--scheduler {address[:100]!r} is not a Dask scheduler address; "
                            "give tcp://HOST:PORT")
-    try:
-        client = Client(address, timeout=10)
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise InvalidInput(f"could not connect to the Dask scheduler at {address!r}: {exc}"
-                           ) from None
+    client = _connect(address, connect_timeout)
     try:
         futures = [client.submit(run_one, js, od, pure=False) for js, od in payload]
         index = {f.key: i for i, f in enumerate(futures)}
         results: list[dict[str, Any]] = [{} for _ in payload]
-        for fut in as_completed(futures):
-            r = fut.result()
-            results[index[fut.key]] = r
-            if progress:
-                progress(r)
+        # one deadline for all: each job's timeout, times the rounds the cluster needs
+        wait = None if job_timeout is None else job_timeout * len(payload) + connect_timeout
+        try:
+            for fut in as_completed(futures, timeout=wait):
+                r = fut.result()
+                results[index[fut.key]] = r
+                if progress:
+                    progress(r)
+        except TimeoutError:
+            for fut, (js, _) in zip(futures, payload):
+                i = index[fut.key]
+                if not results[i]:
+                    fut.cancel()
+                    results[i] = _timed_out(js, job_timeout, float(wait or 0.0))
+                    if progress:
+                        progress(results[i])
         return results
     finally:
         client.close()

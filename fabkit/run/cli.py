@@ -162,11 +162,25 @@ def _plain_warnings() -> None:
     warnings.showwarning = show
 
 
+def _exit_now(code: int) -> None:
+    """Flush the standard streams and end the process without freeing anything."""
+    import os
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit code."""
+    as_program = argv is None  # the process is the fabkit program, not a library caller
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
-    signals.install()
+    signals.install(watchdog=as_program)
+    from fabkit._util.stop import clear_stop
+    clear_stop()
     if not debug:
         _plain_warnings()
     try:
@@ -203,16 +217,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("error: out of memory; make the job smaller (a larger pattern.width, fewer "  # noqa: T201
               "faces or generator rows/cols) or lower the limits in fabkit.settings",
               file=sys.stderr)
+        if as_program:
+            # the staging is already gone (removed while the error unwound); freeing the
+            # millions of objects still held by the traceback's frames can take minutes
+            # of CPU in C, deaf to SIGTERM: end the process now
+            _exit_now(2)
         return 2
     except RecursionError:
         print("error: the input is nested too deeply to read (a TOML, SVG or FOLD file "  # noqa: T201
               "with thousands of nested levels); flatten it", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
+        signals.mark_reported()
         print("error: interrupted; the output folder was left as it was", file=sys.stderr)  # noqa: T201
         return 130
     except Exception as exc:
         if _was_interrupted(exc):
+            signals.mark_reported()
             print("error: interrupted; the output folder was left as it was",  # noqa: T201
                   file=sys.stderr)
             return 130

@@ -125,6 +125,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if len(jobs) == 1 and args.scheduler is None:
         return _run_single(args, jobs[0], out / jobs[0].name)
     res = run_batch(jobs, out, workers=args.workers, scheduler=args.scheduler,
+                    job_timeout=args.job_timeout,
                     progress=lambda r: _say(args, f"{'ok ' if r['ok'] else 'FAILED'} "
                                                   f"{r['name']}" + ("" if r["ok"] else
                                                                     f": {r['error']}")))
@@ -406,6 +407,9 @@ def register(sub: Any, common: Callable[..., None]) -> None:
     r.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run the batch on a Dask distributed scheduler (tcp://host:port) "
                         "instead of local processes (default: none)")
+    r.add_argument("--job-timeout", type=float, default=None, metavar="SECONDS",
+                   dest="job_timeout",
+                   help="a batch job running longer fails (the others go on; default: none)")
     common(r, out_default="fabkit-out, one sub-folder per job")
     r.set_defaults(func=_cmd_run)
 

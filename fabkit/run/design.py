@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from fabkit import settings as _limits
-from fabkit.errors import GeometryError, InvalidInput
+from fabkit.errors import GeometryError, InvalidInput, LimitExceeded
 from fabkit.run.jobs import Job
 from fabkit.settings import check_count
 
@@ -148,6 +148,22 @@ def design_panels(job: Job, stage: Callable[[str], Any] | None = None) -> PanelD
     return design
 
 
+def _check_curve_estimate(surface: Any, width: float, max_curves: int) -> None:
+    """Refuse a width that surely makes more than ``max_curves`` curves, before the mesh
+    is refined for it or any curve is traced.
+
+    Curves ``width`` apart cover the area A; none is longer than about π times the
+    diagonal D (half way round a cylinder of diameter D), so at least A / (w·π·D) curves
+    are needed: a lower bound, so nothing the pattern could do in fewer is refused.
+    """
+    est = float(surface.area) / (width * math.pi * max(float(surface.diagonal), 1e-300))
+    if est > max_curves:
+        raise LimitExceeded(f"pattern.width {width:g} mm on a surface {surface.diagonal:.4g} mm "
+                            f"across needs at least {est:.3g} curves, more than "
+                            f"pattern.max_curves={max_curves}; give a larger width (check "
+                            "the units)")
+
+
 def _design_at(job: Job, model: Any, surface: Any, width: float,
                st: Callable[[str], Any]) -> PanelDesign:
     """Refine, pattern and panels at one width (mm)."""
@@ -161,6 +177,7 @@ def _design_at(job: Job, model: Any, surface: Any, width: float,
     scale = mm_per(job.units)
     notes: list[str] = []
     unrefined = surface
+    _check_curve_estimate(surface, width, job.pattern.max_curves)
     with st("refine"):
         surface, refinement = refine_for_width(surface, width,
                                                max_faces=_limits.limits.max_faces)
