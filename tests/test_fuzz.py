@@ -7,6 +7,7 @@ target must end in a result or a FabkitError with a message.
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -21,7 +22,9 @@ from targets import TARGETS, CliFailure, Hang, run_target  # noqa: E402
 
 from fabkit.errors import FabkitError  # noqa: E402
 
-CORPUS = sorted(p for p in (FUZZ / "corpus").glob("*/*") if p.is_file())
+CORPUS = sorted(p for p in (FUZZ / "corpus").glob("*/*")
+                if p.is_file() and p.parent.name != "outdir")
+OUTDIR_CORPUS = sorted(p for p in (FUZZ / "corpus" / "outdir").glob("*") if p.is_file())
 SEEDS = sorted(p for p in (FUZZ / "seeds").glob("*/*") if p.is_file())
 SHORT = {"cli": 40, "svg": 50}
 #: corpus cases that run a whole pipeline: replayed with a longer deadline
@@ -90,3 +93,27 @@ def test_targets_reject_non_fabkit_outcomes(monkeypatch):
     monkeypatch.setattr(fabkit.run.jobs, "load_jobs", silent)
     with pytest.raises(AssertionError, match="without a message"):
         run_target("toml", b"")
+
+
+# ------------------------------------------------------------ the output folder (outdir.py)
+_BASES = [None, "/dev/shm"]  # the temporary folder, and tmpfs (another filesystem)
+
+
+@pytest.mark.parametrize("base", _BASES, ids=["tmp", "devshm"])
+def test_outdir_corpus_and_random_programs(tmp_path, base):
+    """Every saved case (a commit interrupted by a SIGTERM that another thread took, a
+    file where a run needs a folder, ...) and 8 seeded random programs of user files,
+    links, faulted and signalled commits, concurrent and killed runs: the invariants of
+    fuzz/outdir.py hold (nothing outside --out changes, the user's files stay, a commit is
+    all or nothing, no staging left)."""
+    import random
+
+    from outdir import random_case, run_case
+    root = tmp_path if base is None else Path(base)
+    if not root.is_dir() or not os.access(root, os.W_OK):
+        pytest.skip(f"{root} is not a writable folder here")
+    for case in OUTDIR_CORPUS:
+        run_case(case.read_bytes(), root)
+    rng = random.Random(27)
+    for _ in range(8):
+        run_case(random_case(rng), root)

@@ -426,3 +426,84 @@ def test_worker_dies_with_its_parent(tmp_path):
     finally:
         if parent.poll() is None:
             parent.kill()
+
+
+# ------------------------------------------------------------------ 8-9. bad input exits 2
+import _hostile  # noqa: E402  (tests/ is on the path, as for _meshes)
+
+
+@pytest.mark.parametrize("case", sorted(_hostile.NEEDLE))
+def test_listed_input_exits_2_with_one_line(tmp_path, capsys, case):
+    res = _main(capsys, *_hostile.argv(case, tmp_path), "--out", str(tmp_path / "o"),
+                "--quiet")
+    res.stderr = "\n".join(ln for ln in res.stderr.splitlines() if not ln.startswith("warning:"))
+    _one_error_line(res, _hostile.NEEDLE[case])
+    assert not (tmp_path / "o").exists()
+
+
+def test_svg_viewbox_that_cannot_scale_is_refused(tmp_path):
+    from fabkit.errors import InvalidInput
+    from fabkit.origami.svg_io import load_svg
+    for case in ("viewBox 0 0", "viewBox 0 0 0 0"):
+        with pytest.raises(InvalidInput, match=r"viewBox=.* cannot scale the drawing"):
+            load_svg(_hostile.argv(case, tmp_path)[1])
+    m = load_svg(_hostile.argv("width emm", tmp_path)[1])  # no unit to read: user units
+    assert m.units == "px"
+    assert np.ptp(m.vertices_coords[:, 0]) == pytest.approx(100.0)
+
+
+def test_long_error_values_are_cut(tmp_path, capsys):
+    (tmp_path / "j.toml").write_text('name = "a"\nkind = "origami"\n[origami]\ngenerate = "'
+                                     + "x" * 1_000_000 + '"\n')
+    res = _main(capsys, "run", str(tmp_path / "j.toml"), "--out", str(tmp_path / "o"))
+    _one_error_line(res)
+
+
+# ------------------------------------------------------------------ 10. library API errors
+def _api_cases():
+    from fabkit.geometry.builtin import plane
+    from fabkit.geometry.surface import Surface
+    from fabkit.origami.generators import miura_ori
+    V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0.0]])
+    s = plane(100.0, 100.0, resolution=3)
+    third = [[1 / 3, 1 / 3, 1 / 3]]
+
+    def thicken_none():
+        from fabkit.thickening.panels import thicken
+        thicken(None, 3.0)
+
+    def collisions():
+        from fabkit.thickening.collide import check_collisions
+        from fabkit.thickening.panels import thicken
+        check_collisions(thicken(miura_ori(2, 2, 10, 10), 1.0), samples=-5)
+
+    return {
+        "ragged faces": (lambda: Surface(V, [[0, 1, 2], [1, 3]]), "ragged|faces must"),
+        "complex coordinates": (lambda: Surface(V + 1j, [[0, 1, 2], [1, 3, 2]]), "complex"),
+        "locate([])": (lambda: s.locate([]), "shape"),
+        "point_at face 1e9": (lambda: s.point_at([10**9], third), "outside 0..7"),
+        "point_at face -1": (lambda: s.point_at([-1], third), "outside 0..7"),
+        "thicken(None)": (thicken_none, "CreaseMesh"),
+        "check_collisions(samples=-5)": (collisions, "samples"),
+        "miura_ori(10**7, 10**7)": (lambda: miura_ori(10**7, 10**7, 10, 10),
+                                    "panels: 100000000000000 is more than"),
+        "miura_ori(inf, 2)": (lambda: miura_ori(float("inf"), 2, 10, 10), "rows"),
+    }
+
+
+@pytest.mark.parametrize("case", ["ragged faces", "complex coordinates", "locate([])",
+                                  "point_at face 1e9", "point_at face -1", "thicken(None)",
+                                  "check_collisions(samples=-5)", "miura_ori(10**7, 10**7)",
+                                  "miura_ori(inf, 2)"])
+def test_api_raises_fabkit_errors(case):
+    from fabkit.errors import FabkitError
+    fn, pattern = _api_cases()[case]
+    with pytest.raises(FabkitError, match=pattern):
+        fn()
+
+
+def test_point_at_still_answers_inside():
+    from fabkit.geometry.builtin import plane
+    s = plane(100.0, 100.0, resolution=3)
+    p = s.point_at([0], [[1.0, 0.0, 0.0]])
+    assert np.allclose(p[0], s.vertices[s.faces[0, 0]])

@@ -113,6 +113,10 @@ def check_collisions(thick: Any, ts: NDArray[np.float64] | None = None, samples:
         panel volume.
     """
     if ts is None:
+        if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) \
+                or not 1 <= samples <= 100_000:
+            from fabkit.errors import InvalidInput
+            raise InvalidInput(f"samples must be an integer from 1 to 100000, got {samples!r}")
         lo, hi = thick.folding_range()
         ts = np.linspace(lo, hi, samples)
     ts = np.asarray(ts, dtype=np.float64)

@@ -542,6 +542,9 @@ def thicken(crease_mesh: Any, thickness: float, min_angle: float | ArrayLike | N
         A facet too small for its setbacks (names the facet and the largest
         thickness that fits).
     """
+    if not all(hasattr(crease_mesh, a) for a in ("edges", "fold_angles")):
+        raise InvalidInput(f"crease_mesh must be a fabkit.origami.CreaseMesh (or its motion), "
+                           f"got {type(crease_mesh).__name__}")
     t = check_positive(thickness, "thickness")
     crease_mesh = _with_motion(crease_mesh)
     if method not in METHODS:

@@ -60,10 +60,17 @@ def check_shape(a: ArrayLike, shape: tuple[int, ...], name: str,
         If ``a`` cannot be converted or its shape does not match.
     """
     try:
-        arr = np.asarray(a, dtype=dtype)
+        raw = np.asarray(a)
+        if np.iscomplexobj(raw) and not np.issubdtype(np.dtype(dtype), np.complexfloating):
+            raise InvalidInput(f"{name} must hold real numbers, got complex values (dtype "
+                               f"{raw.dtype}); pass the real part if that is what you mean")
+        arr = raw.astype(dtype, copy=False)
     except (TypeError, ValueError, OverflowError) as exc:
+        if isinstance(exc, InvalidInput):
+            raise
         raise InvalidInput(
-            f"{name} must be an array of numbers, could not convert: {exc}") from None
+            f"{name} must be an array of numbers of one shape (no ragged rows), could not "
+            f"convert: {str(exc)[:120]}") from None
     if arr.ndim != len(shape) or any(s != -1 and s != d for s, d in zip(shape, arr.shape)):
         want = "(" + ", ".join("n" if s == -1 else str(s) for s in shape) + ")"
         raise InvalidInput(f"{name} must have shape {want}, got {arr.shape}")

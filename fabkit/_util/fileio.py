@@ -107,6 +107,17 @@ _HELD = {signal.SIGTERM, signal.SIGINT, signal.SIGALRM}
 _LIVE: dict[int, OutputDir] = {}
 #: commits under way in this process (the watchdog never ends the process inside one)
 _COMMITTING = [0]
+#: an interrupt that arrived during a commit, raised once the commit is complete
+_DEFERRED = [False]
+
+
+def defer_interrupt() -> bool:
+    """For a signal handler: True (and the interrupt is remembered, then raised as
+    KeyboardInterrupt when the commit is complete) while a commit is under way."""
+    if _COMMITTING[0] > 0:
+        _DEFERRED[0] = True
+        return True
+    return False
 
 
 def live_staging() -> list[Path]:
@@ -310,7 +321,11 @@ class OutputDir:
         if not _safe_rel(rel):
             raise ExportError(f"output file name {name!r} must stay inside the output folder")
         p = self.staging / rel
-        p.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            p.parent.mkdir(parents=True, exist_ok=True)
+        except (FileExistsError, NotADirectoryError):
+            raise ExportError(f"output file name {name!r} needs a folder where this run "
+                              "already wrote a file of that name") from None
         if rel not in self.written:
             self.written.append(rel)
         return p
@@ -324,6 +339,10 @@ class OutputDir:
                                     for part in p.relative_to(self.staging).parts))
         for rel in staged:  # refuse before anything moves
             dst = self.root / rel
+            for d in list(Path(rel).parents)[:-1]:
+                q = self.root / d
+                if os.path.lexists(q) and (q.is_symlink() or not q.is_dir()):
+                    raise ExportError(_clash(self.root, d.as_posix()))
             if not _no_link_inside(self.root, rel):
                 raise ExportError(f"{_short(self.root / rel)}: a symbolic link inside the "
                                   "output folder is in the way; fabkit does not follow links "
@@ -358,6 +377,9 @@ class OutputDir:
                         if not q.exists():
                             q.mkdir()
                             made.append(q)
+                        elif not q.is_dir() or q.is_symlink():
+                            raise NotADirectoryError(errno.ENOTDIR, "a file is where the "
+                                                     "output needs a folder", str(q))
                     if os.path.lexists(dst):
                         raise FileExistsError(errno.EEXIST, "appeared during the commit",
                                               str(dst))
@@ -367,8 +389,12 @@ class OutputDir:
                 tmp.write_text(f"# txn {tok}\n" + "".join(r + "\n" for r in staged),
                                encoding="utf-8")
                 os.replace(tmp, self.root / self.MANIFEST)
-            except OSError as exc:
+            except BaseException as exc:
+                # an OSError, or an interrupt that reached Python anyway (a signal taken by
+                # another thread runs its Python handler here, whatever this thread blocks)
                 self._undo(aside, moved, placed, made)
+                if not isinstance(exc, OSError):
+                    raise
                 raise ExportError(f"could not put the new files into {_short(self.root)}: "
                                   f"{exc.strerror or exc} ({_short(exc.filename or '')}); "
                                   "the previous run's files were restored and nothing new "
@@ -384,6 +410,9 @@ class OutputDir:
             signal.pthread_sigmask(signal.SIG_SETMASK, old_sigs)
         self._created = False
         self._release()
+        if _DEFERRED[0] and not committing():
+            _DEFERRED[0] = False
+            raise KeyboardInterrupt  # the signal that arrived during the (complete) commit
         return [self.root / r for r in staged]
 
     def _undo(self, aside: Path, moved: list[str], placed: list[str], made: list[Path]) -> None:

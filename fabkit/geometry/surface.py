@@ -76,7 +76,11 @@ class Surface:
         if units not in UNITS:
             raise InvalidInput(f"units must be one of {', '.join(UNITS)}, got {units!r}")
         v = as_float_array(vertices, (-1, 3), "vertices")
-        f_raw = np.asarray(faces)
+        try:
+            f_raw = np.asarray(faces)
+        except (TypeError, ValueError) as exc:  # ragged rows: quads mixed with triangles
+            raise InvalidInput(f"faces must be an (m, 3) array of vertex indices (triangles), "
+                               f"could not convert: {str(exc)[:100]}") from None
         if f_raw.ndim != 2 or (f_raw.size and f_raw.shape[1] != 3):
             raise InvalidInput(f"faces must have shape (m, 3) (triangles), got {f_raw.shape}")
         if len(v) < 3:
@@ -516,14 +520,21 @@ class Surface:
 
     def point_at(self, faces: ArrayLike, barycentric: ArrayLike) -> NDArray[np.float64]:
         """(n, 3) xyz of surface points given by face ids and barycentric coordinates."""
-        fid = np.asarray(faces, dtype=np.int64)
-        w = np.asarray(barycentric, dtype=np.float64)
+        fid, w = self._face_bary(faces, barycentric)
         return np.einsum("ij,ijk->ik", w, self._vertices[self._faces[fid]])
+
+    def _face_bary(self, faces: ArrayLike, barycentric: ArrayLike
+                   ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+        """Face ids checked to lie in 0..n_faces-1 (no wrap-around of -1) and (n, 3)
+        finite barycentrics, one row per id."""
+        fid = check_indices(np.atleast_1d(np.asarray(faces)), self.n_faces, "faces", "faces")
+        w = as_float_array(np.atleast_2d(np.asarray(barycentric)), (len(fid), 3),
+                           "barycentric")
+        return fid.reshape(-1), w
 
     def normal_at(self, faces: ArrayLike, barycentric: ArrayLike) -> NDArray[np.float64]:
         """(n, 3) unit normals interpolated from vertex normals (smooth shading)."""
-        fid = np.asarray(faces, dtype=np.int64)
-        w = np.asarray(barycentric, dtype=np.float64)
+        fid, w = self._face_bary(faces, barycentric)
         n = np.einsum("ij,ijk->ik", w, self.vertex_normals[self._faces[fid]])
         return n / np.linalg.norm(n, axis=1, keepdims=True)
 

@@ -96,9 +96,9 @@ def load(path: str | os.PathLike[str], **kw: Any) -> CreaseMesh:
     except json.JSONDecodeError as exc:
         raise InvalidInput(f"FOLD file {str(p)!r} is not valid JSON (truncated?): {exc.msg} "
                            f"at line {exc.lineno} column {exc.colno}") from None
-    except ValueError as exc:  # an integer of more than 4300 digits
-        raise InvalidInput(f"FOLD file {str(p)!r} holds a number that cannot be read: "
-                           f"{str(exc)[:120]}") from None
+    except ValueError:  # an integer of more than 4300 digits (Python's int limit)
+        raise InvalidInput(f"FOLD file {str(p)!r} holds a number of more than 4300 digits; "
+                           "write coordinates as ordinary decimals") from None
     return from_fold(data, source=str(p), **kw)
 
 

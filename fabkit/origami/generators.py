@@ -28,11 +28,17 @@ __all__ = ["cylinder", "eggbox", "grid_topology", "hybrid", "miura_ori"]
 def _count(v: Any, name: str, lo: int = 1) -> int:
     try:
         iv = int(v)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):  # OverflowError: inf
         raise InvalidInput(f"{name} must be an integer >= {lo}, got {v!r}") from None
     if iv != v or iv < lo:
         raise InvalidInput(f"{name} must be an integer >= {lo}, got {v!r}")
     return iv
+
+
+def _check_grid(rows: int, cols: int) -> None:
+    """Refuse a grid of more facets than ``limits.max_panels`` before allocating it."""
+    from fabkit.settings import check_count, limits
+    check_count("panels", rows * cols, limits.max_panels)
 
 
 def _lengths(v: ArrayLike, n: int, name: str, unit: str) -> NDArray[np.float64]:
@@ -136,6 +142,7 @@ def miura_ori(rows: int, cols: int, a: ArrayLike = 1.0, b: ArrayLike = 1.0,
     """
     rows = _count(rows, "rows")
     cols = _count(cols, "cols")
+    _check_grid(rows, cols)
     av = _lengths(a, cols, "a", units)
     bv = _lengths(b, rows, "b", units)
     al = _angle(alpha, "alpha")
@@ -237,6 +244,7 @@ def hybrid(rows: int, cols: int, a: ArrayLike = 1.0, b: ArrayLike = 1.0, *,
     """
     rows = _count(rows, "rows")
     cols = _count(cols, "cols")
+    _check_grid(rows, cols)
     av = _lengths(a, rows, "a (per row)", units)
     bv = _lengths(b, cols, "b (per column)", units)
     if pattern is None:

@@ -181,6 +181,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     signals.install(watchdog=as_program)
     from fabkit._util.stop import clear_stop
     clear_stop()
+    signals.reset()
     if not debug:
         _plain_warnings()
     try:

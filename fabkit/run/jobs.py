@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 from pydantic import (
+    AfterValidator,
     BaseModel,
     BeforeValidator,
     ConfigDict,
@@ -55,9 +56,20 @@ def _size(v: Any) -> Any:
         isinstance(x, str) for x in v)) else v
 
 
-#: A workshop length: millimetres, or a string with a unit (``"1.2m"``, ``"4 mm"``).
-Length = Annotated[float, BeforeValidator(_mm), Field(gt=0, allow_inf_nan=False, strict=True)]
-LengthNonNeg = Annotated[float, BeforeValidator(_mm), Field(ge=0, allow_inf_nan=False, strict=True)]
+#: A workshop length: millimetres, or a string with a unit (``"1.2m"``, ``"4 mm"``), from
+#: 1 µm (below any kerf, sheet or panel width a workshop makes; 1e-300 broke the solids)
+#: to 1 km (1e300 broke the nesting).
+def _at_least_um(v: float) -> float:
+    if v < 1e-3:
+        raise ValueError(f"a workshop length must be at least 0.001 mm (1 µm), got {v:g}")
+    return v
+
+
+Length = Annotated[float, BeforeValidator(_mm),
+                   Field(gt=0, le=1e6, allow_inf_nan=False, strict=True),
+                   AfterValidator(_at_least_um)]
+LengthNonNeg = Annotated[float, BeforeValidator(_mm),
+                         Field(ge=0, le=1e6, allow_inf_nan=False, strict=True)]
 
 
 class _Strict(BaseModel):
@@ -124,6 +136,13 @@ class SheetSpec(_Strict):
     margin: LengthNonNeg = 10.0
     spacing: LengthNonNeg = 5.0
     kerf: LengthNonNeg = 0.0
+
+    @model_validator(mode="after")
+    def _kerf_fits(self) -> SheetSpec:
+        if self.kerf >= min(self.size) / 2:
+            raise ValueError(f"sheet.kerf {self.kerf:g} mm must be less than half the smaller "
+                             f"sheet side ({min(self.size):g} mm)")
+        return self
 
 
 class GridshellSpec(_Strict):

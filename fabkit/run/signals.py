@@ -25,7 +25,7 @@ from typing import Any
 
 from fabkit._util.stop import request_stop
 
-__all__ = ["GRACE", "install", "mark_reported", "terminated"]
+__all__ = ["GRACE", "install", "mark_reported", "reset", "terminated"]
 
 _TERMINATED = False
 _REPORTED = False
@@ -41,6 +41,9 @@ def _handler(signum: int, frame: Any) -> None:
     global _TERMINATED
     _TERMINATED = True
     request_stop()
+    from fabkit._util.fileio import defer_interrupt
+    if defer_interrupt():  # inside a commit: raised when it is complete
+        return
     raise KeyboardInterrupt
 
 
@@ -109,6 +112,12 @@ def _watch(fd: int) -> None:
             sys.stderr.write("error: interrupted; the output folder was left as it was\n")
         sys.stderr.flush()
     os._exit(130)
+
+
+def reset() -> None:
+    """Forget an earlier SIGTERM (a new command in the same process, the tests)."""
+    global _TERMINATED, _REPORTED
+    _TERMINATED = _REPORTED = False
 
 
 def mark_reported() -> None:
