@@ -184,8 +184,8 @@ def _fab(*args, env=None):
 
 
 class _Res:
-    def __init__(self, returncode, stderr):
-        self.returncode, self.stderr = returncode, stderr
+    def __init__(self, returncode, stderr, stdout=""):
+        self.returncode, self.stderr, self.stdout = returncode, stderr, stdout
 
 
 def _main(capsys, *args):
@@ -193,7 +193,8 @@ def _main(capsys, *args):
     from fabkit.run.cli import main
     capsys.readouterr()
     code = main(list(args))
-    return _Res(code, capsys.readouterr().err)
+    got = capsys.readouterr()
+    return _Res(code, got.err, got.out)
 
 
 def _one_error_line(res, *needles):
@@ -507,3 +508,27 @@ def test_point_at_still_answers_inside():
     s = plane(100.0, 100.0, resolution=3)
     p = s.point_at([0], [[1.0, 0.0, 0.0]])
     assert np.allclose(p[0], s.vertices[s.faces[0, 0]])
+
+
+def test_interrupt_line_speaks_of_an_output_folder_only_where_there_is_one():
+    from fabkit.run.cli import _interrupted
+    assert _interrupted(["check", "builtin:plane"]) == "error: interrupted"
+    assert _interrupted(["--quiet", "info", "x.obj"]) == "error: interrupted"
+    assert _interrupted(["origami", "--generate", "miura"]).endswith(
+        "the output folder was left as it was")
+
+
+def test_cli_reorients_a_mesh_instead_of_asking_for_repair_true(tmp_path, capsys):
+    """Triangles listed in clashing orders: the library asks for repair=True, which a
+    user of the command line cannot pass; the command reorients instead."""
+    p = tmp_path / "flip.obj"
+    p.write_text("v 0 0 0\nv 10 0 0\nv 10 10 0\nv 0 10 0\nv 5 5 1\n"   # a fan, one face
+                 "f 1 2 5\nf 2 3 5\nf 4 3 5\nf 4 1 5\n")                # listed backwards
+    from fabkit.errors import GeometryError
+    from fabkit.geometry.surface import Surface
+    with pytest.raises(GeometryError, match="repair=True"):
+        Surface.load(p)
+    res = _main(capsys, "info", str(p), "--json")
+    assert res.returncode == 0, res.stderr
+    import json
+    assert json.loads(res.stdout)["faces"] == 4

@@ -339,14 +339,14 @@ class OutputDir:
                                     for part in p.relative_to(self.staging).parts))
         for rel in staged:  # refuse before anything moves
             dst = self.root / rel
-            for d in list(Path(rel).parents)[:-1]:
-                q = self.root / d
-                if os.path.lexists(q) and (q.is_symlink() or not q.is_dir()):
-                    raise ExportError(_clash(self.root, d.as_posix()))
             if not _no_link_inside(self.root, rel):
                 raise ExportError(f"{_short(self.root / rel)}: a symbolic link inside the "
                                   "output folder is in the way; fabkit does not follow links "
                                   "there. Remove it or use another --out")
+            for d in list(Path(rel).parents)[:-1]:
+                q = self.root / d
+                if os.path.lexists(q) and not q.is_dir() and d.as_posix() not in self.old:
+                    raise ExportError(_clash(self.root, d.as_posix()))  # a file of the user
             if os.path.lexists(dst) and (rel not in self.old or dst.is_dir()
                                          or dst.is_symlink()):
                 raise ExportError(_clash(self.root, rel))

@@ -83,7 +83,7 @@ def load_surface(spec: str, units: str = "mm", width: float | None = None) -> An
     """
     if not spec.startswith("builtin:"):
         from fabkit.geometry.surface import Surface
-        return Surface.load(spec, units=units, width=width)
+        return Surface.load(spec, units=units, width=width, repair=True)  # reoriented
     from fabkit.geometry.builtin import from_spec
     return from_spec(spec, units)
 
@@ -162,6 +162,18 @@ def _plain_warnings() -> None:
     warnings.showwarning = show
 
 
+#: commands that write no output folder
+_NO_OUT = ("info", "check", "list")
+
+
+def _interrupted(argv: Sequence[str]) -> str:
+    """The line for an interrupt: only a command with an output folder speaks of it."""
+    cmd = next((a for a in argv if not a.startswith("-")), "")
+    if cmd in _NO_OUT:
+        return "error: interrupted"
+    return "error: interrupted; the output folder was left as it was"
+
+
 def _exit_now(code: int) -> None:
     """Flush the standard streams and end the process without freeing anything."""
     import os
@@ -230,13 +242,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except KeyboardInterrupt:
         signals.mark_reported()
-        print("error: interrupted; the output folder was left as it was", file=sys.stderr)  # noqa: T201
+        print(_interrupted(argv), file=sys.stderr)  # noqa: T201
         return 130
     except Exception as exc:
         if _was_interrupted(exc):
             signals.mark_reported()
-            print("error: interrupted; the output folder was left as it was",  # noqa: T201
-                  file=sys.stderr)
+            print(_interrupted(argv), file=sys.stderr)  # noqa: T201
             return 130
         if debug:
             traceback.print_exc()

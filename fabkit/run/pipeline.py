@@ -96,7 +96,10 @@ def surface_of(job: Job) -> Any:
     assert spec.mesh is not None
     # CAD files (STEP, IGES, BREP, 3dm) are tessellated for the pattern width
     from fabkit.geometry.surface import Surface
-    return Surface.load(job.resolve(spec.mesh), units=job.units, width=job.pattern.width)
+    # repair: faces listed in clashing orders are reoriented (a user of the command line
+    # cannot pass repair=True, which the library's message asks for)
+    return Surface.load(job.resolve(spec.mesh), units=job.units, width=job.pattern.width,
+                        repair=True)
 
 
 GENERATORS = ("miura", "eggbox", "hybrid", "cylinder")
