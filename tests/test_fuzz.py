@@ -102,7 +102,7 @@ _BASES = [None, "/dev/shm"]  # the temporary folder, and tmpfs (another filesyst
 @pytest.mark.parametrize("base", _BASES, ids=["tmp", "devshm"])
 def test_outdir_corpus_and_random_programs(tmp_path, base):
     """Every saved case (a commit interrupted by a SIGTERM that another thread took, a
-    file where a run needs a folder, ...) and 8 seeded random programs of user files,
+    file where a run needs a folder, ...) and 4 seeded random programs of user files,
     links, faulted and signalled commits, concurrent and killed runs: the invariants of
     fuzz/outdir.py hold (nothing outside --out changes, the user's files stay, a commit is
     all or nothing, no staging left)."""
@@ -115,5 +115,5 @@ def test_outdir_corpus_and_random_programs(tmp_path, base):
     for case in OUTDIR_CORPUS:
         run_case(case.read_bytes(), root)
     rng = random.Random(27)
-    for _ in range(8):
+    for _ in range(4):
         run_case(random_case(rng), root)

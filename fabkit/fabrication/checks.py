@@ -202,7 +202,8 @@ def check_mesh_solid(mesh: Any, pid: str | int, tol: float = 1e-9) -> float:
         e = w.edges_sorted
         _, cnt = np.unique(e, axis=0, return_counts=True)
         raise GeometryError(f"solid {pid} is not closed: {int((cnt != 2).sum())} edge(s) not "
-                            "shared by exactly two faces; the STEP would be an open shell",
+                            "shared by exactly two faces, so it has no inside (a solid file "
+                            "of it would be an open shell)",
                             ids=[pid], kind="solids")
     if not w.is_winding_consistent:
         raise GeometryError(f"solid {pid} has inconsistently oriented faces (some normals "
