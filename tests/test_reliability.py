@@ -115,10 +115,13 @@ signals.install(watchdog=True)
 from fabkit._util.fileio import OutputDir
 out = OutputDir(sys.argv[1])
 (out.path("half.txt")).write_text("x")
-print("ready", flush=True)
 t0 = time.monotonic()
+told = False
 while time.monotonic() - t0 < 120:      # a stage that swallows the interrupt
     try:
+        if not told:                    # "ready" only once inside the deaf loop
+            told = True
+            print("ready", flush=True)
         time.sleep(0.01)
     except KeyboardInterrupt:
         pass

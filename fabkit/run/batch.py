@@ -29,7 +29,7 @@ from fabkit.run.jobs import Job
 __all__ = ["BatchResult", "run_batch", "run_one"]
 
 
-class JobTimeout(Exception):
+class JobTimeout(BaseException):  # not swallowed by a stage's `except Exception`
     """A job ran past its time (raised in the worker by the alarm)."""
 
 
