@@ -288,3 +288,22 @@ def test_signal_while_the_staging_is_made_leaves_no_staging(tmp_path, monkeypatc
     finally:
         signal.signal(signal.SIGTERM, old)
     assert sorted(os.listdir(out)) == ["previous.txt"]
+
+
+def test_out_as_a_link_into_another_filesystem_is_refused_untouched(tmp_path):
+    """--out a symbolic link into /dev/shm (tmpfs): refused before anything is written;
+    the target keeps its files."""
+    import tempfile
+    shm = "/dev/shm" if os.access("/dev/shm", os.W_OK) else str(tmp_path)
+    target = tempfile.mkdtemp(prefix="fabkit-shm-", dir=shm)
+    try:
+        with open(os.path.join(target, "previous.txt"), "w") as fh:
+            fh.write("keep")
+        link = tmp_path / "out"
+        link.symlink_to(target)
+        with pytest.raises(ExportError, match="is a symbolic link"):
+            OutputDir(link)
+        assert sorted(os.listdir(target)) == ["previous.txt"]
+    finally:
+        import shutil
+        shutil.rmtree(target, ignore_errors=True)
