@@ -307,3 +307,25 @@ def test_out_as_a_link_into_another_filesystem_is_refused_untouched(tmp_path):
     finally:
         import shutil
         shutil.rmtree(target, ignore_errors=True)
+
+
+def test_input_inside_out_with_an_output_name_is_not_overwritten(tmp_path, capsys):
+    """The crease pattern given is OUT/crease.fold, a name the origami run writes: refused
+    before any work, the input byte for byte as it was (issue #27 item 3)."""
+    import json
+
+    from _hostile import FOLD
+
+    from fabkit.run.cli import main
+    out = tmp_path / "out"
+    out.mkdir()
+    src = out / "crease.fold"
+    src.write_text(json.dumps(FOLD))
+    before = src.read_bytes()
+    capsys.readouterr()
+    code = main(["origami", str(src), "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert "crease.fold" in err and "not written by fabkit" in err, err
+    assert src.read_bytes() == before
+    assert sorted(os.listdir(out)) == ["crease.fold"]
