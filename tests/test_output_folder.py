@@ -288,3 +288,44 @@ def test_signal_while_the_staging_is_made_leaves_no_staging(tmp_path, monkeypatc
     finally:
         signal.signal(signal.SIGTERM, old)
     assert sorted(os.listdir(out)) == ["previous.txt"]
+
+
+def test_out_as_a_link_into_another_filesystem_is_refused_untouched(tmp_path):
+    """--out a symbolic link into /dev/shm (tmpfs): refused before anything is written;
+    the target keeps its files."""
+    import tempfile
+    shm = "/dev/shm" if os.access("/dev/shm", os.W_OK) else str(tmp_path)
+    target = tempfile.mkdtemp(prefix="fabkit-shm-", dir=shm)
+    try:
+        with open(os.path.join(target, "previous.txt"), "w") as fh:
+            fh.write("keep")
+        link = tmp_path / "out"
+        link.symlink_to(target)
+        with pytest.raises(ExportError, match="is a symbolic link"):
+            OutputDir(link)
+        assert sorted(os.listdir(target)) == ["previous.txt"]
+    finally:
+        import shutil
+        shutil.rmtree(target, ignore_errors=True)
+
+
+def test_input_inside_out_with_an_output_name_is_not_overwritten(tmp_path, capsys):
+    """The crease pattern given is OUT/crease.fold, a name the origami run writes: refused
+    before any work, the input byte for byte as it was (issue #27 item 3)."""
+    import json
+
+    from _hostile import FOLD
+
+    from fabkit.run.cli import main
+    out = tmp_path / "out"
+    out.mkdir()
+    src = out / "crease.fold"
+    src.write_text(json.dumps(FOLD))
+    before = src.read_bytes()
+    capsys.readouterr()
+    code = main(["origami", str(src), "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert "crease.fold" in err and "not written by fabkit" in err, err
+    assert src.read_bytes() == before
+    assert sorted(os.listdir(out)) == ["crease.fold"]

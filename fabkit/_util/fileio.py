@@ -99,6 +99,37 @@ LOCK_WAIT = False
 _HIDDEN = ".fabkit"  # every name fabkit keeps for itself inside an output folder starts so
 
 
+#: signals held back while the lock and staging are made and during a commit (SIGALRM is
+#: the per-job timeout of a batch worker)
+_HELD = {signal.SIGTERM, signal.SIGINT, signal.SIGALRM}
+
+#: output folders open in this process (their staging folders), for the SIGTERM watchdog
+_LIVE: dict[int, OutputDir] = {}
+#: commits under way in this process (the watchdog never ends the process inside one)
+_COMMITTING = [0]
+#: an interrupt that arrived during a commit, raised once the commit is complete
+_DEFERRED = [False]
+
+
+def defer_interrupt() -> bool:
+    """For a signal handler: True (and the interrupt is remembered, then raised as
+    KeyboardInterrupt when the commit is complete) while a commit is under way."""
+    if _COMMITTING[0] > 0:
+        _DEFERRED[0] = True
+        return True
+    return False
+
+
+def live_staging() -> list[Path]:
+    """Staging folders of the output folders open in this process."""
+    return [o.staging for o in list(_LIVE.values()) if o.staging != o.root]
+
+
+def committing() -> bool:
+    """Whether a commit is under way in this process (then it must finish or be undone)."""
+    return _COMMITTING[0] > 0
+
+
 def set_lock_wait(wait: bool) -> None:
     """Whether :class:`OutputDir` waits for a busy folder (True) or refuses at once."""
     global LOCK_WAIT
@@ -148,10 +179,11 @@ class OutputDir:
         # SIGTERM / SIGINT are held back while the lock and the staging folder are made
         # (in this thread; where another thread takes the signal, the handler's exception
         # still lands here, and the staging is removed again)
-        old_sigs = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM, signal.SIGINT})
+        old_sigs = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD)
         try:
             try:
                 self._open(claims)
+                _LIVE[id(self)] = self
             finally:
                 signal.pthread_sigmask(signal.SIG_SETMASK, old_sigs)  # a held signal lands
         except BaseException as exc:
@@ -220,6 +252,7 @@ class OutputDir:
         self._lock_fd = fd
 
     def _release(self) -> None:
+        _LIVE.pop(id(self), None)
         if self._lock_fd is not None:
             with contextlib.suppress(OSError):
                 os.close(self._lock_fd)  # closing the descriptor drops the flock
@@ -288,7 +321,11 @@ class OutputDir:
         if not _safe_rel(rel):
             raise ExportError(f"output file name {name!r} must stay inside the output folder")
         p = self.staging / rel
-        p.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            p.parent.mkdir(parents=True, exist_ok=True)
+        except (FileExistsError, NotADirectoryError):
+            raise ExportError(f"output file name {name!r} needs a folder where this run "
+                              "already wrote a file of that name") from None
         if rel not in self.written:
             self.written.append(rel)
         return p
@@ -306,15 +343,20 @@ class OutputDir:
                 raise ExportError(f"{_short(self.root / rel)}: a symbolic link inside the "
                                   "output folder is in the way; fabkit does not follow links "
                                   "there. Remove it or use another --out")
+            for d in list(Path(rel).parents)[:-1]:
+                q = self.root / d
+                if os.path.lexists(q) and not q.is_dir() and d.as_posix() not in self.old:
+                    raise ExportError(_clash(self.root, d.as_posix()))  # a file of the user
             if os.path.lexists(dst) and (rel not in self.old or dst.is_dir()
                                          or dst.is_symlink()):
                 raise ExportError(_clash(self.root, rel))
         tok = self.staging.name[len(_HIDDEN + "-stage-"):]
         aside = self.root / f"{_HIDDEN}-old-{tok}"
-        old_sigs = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM, signal.SIGINT})
+        old_sigs = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD)
         moved: list[str] = []
         placed: list[str] = []
         made: list[Path] = []
+        _COMMITTING[0] += 1
         try:
             try:
                 aside.mkdir()
@@ -335,6 +377,9 @@ class OutputDir:
                         if not q.exists():
                             q.mkdir()
                             made.append(q)
+                        elif not q.is_dir() or q.is_symlink():
+                            raise NotADirectoryError(errno.ENOTDIR, "a file is where the "
+                                                     "output needs a folder", str(q))
                     if os.path.lexists(dst):
                         raise FileExistsError(errno.EEXIST, "appeared during the commit",
                                               str(dst))
@@ -344,8 +389,12 @@ class OutputDir:
                 tmp.write_text(f"# txn {tok}\n" + "".join(r + "\n" for r in staged),
                                encoding="utf-8")
                 os.replace(tmp, self.root / self.MANIFEST)
-            except OSError as exc:
+            except BaseException as exc:
+                # an OSError, or an interrupt that reached Python anyway (a signal taken by
+                # another thread runs its Python handler here, whatever this thread blocks)
                 self._undo(aside, moved, placed, made)
+                if not isinstance(exc, OSError):
+                    raise
                 raise ExportError(f"could not put the new files into {_short(self.root)}: "
                                   f"{exc.strerror or exc} ({_short(exc.filename or '')}); "
                                   "the previous run's files were restored and nothing new "
@@ -357,9 +406,13 @@ class OutputDir:
                         (self.root / d).rmdir()
             shutil.rmtree(self.staging, ignore_errors=True)
         finally:
+            _COMMITTING[0] -= 1
             signal.pthread_sigmask(signal.SIG_SETMASK, old_sigs)
         self._created = False
         self._release()
+        if _DEFERRED[0] and not committing():
+            _DEFERRED[0] = False
+            raise KeyboardInterrupt  # the signal that arrived during the (complete) commit
         return [self.root / r for r in staged]
 
     def _undo(self, aside: Path, moved: list[str], placed: list[str], made: list[Path]) -> None:

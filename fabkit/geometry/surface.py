@@ -76,7 +76,11 @@ class Surface:
         if units not in UNITS:
             raise InvalidInput(f"units must be one of {', '.join(UNITS)}, got {units!r}")
         v = as_float_array(vertices, (-1, 3), "vertices")
-        f_raw = np.asarray(faces)
+        try:
+            f_raw = np.asarray(faces)
+        except (TypeError, ValueError) as exc:  # ragged rows: quads mixed with triangles
+            raise InvalidInput(f"faces must be an (m, 3) array of vertex indices (triangles), "
+                               f"could not convert: {str(exc)[:100]}") from None
         if f_raw.ndim != 2 or (f_raw.size and f_raw.shape[1] != 3):
             raise InvalidInput(f"faces must have shape (m, 3) (triangles), got {f_raw.shape}")
         if len(v) < 3:
@@ -174,6 +178,7 @@ class Surface:
         if p.is_dir():
             raise InvalidInput(f"mesh file {str(p)!r} is a folder, expected a file")
         ext = p.suffix.lower().lstrip(".")
+        _preflight(p, ext, max_faces)  # size and face count before any parser allocates
         if ext in CAD_FORMATS:
             import importlib
             # OCP and rhino3dm live under exporters/; the reader is looked up by name
@@ -515,14 +520,21 @@ class Surface:
 
     def point_at(self, faces: ArrayLike, barycentric: ArrayLike) -> NDArray[np.float64]:
         """(n, 3) xyz of surface points given by face ids and barycentric coordinates."""
-        fid = np.asarray(faces, dtype=np.int64)
-        w = np.asarray(barycentric, dtype=np.float64)
+        fid, w = self._face_bary(faces, barycentric)
         return np.einsum("ij,ijk->ik", w, self._vertices[self._faces[fid]])
+
+    def _face_bary(self, faces: ArrayLike, barycentric: ArrayLike
+                   ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+        """Face ids checked to lie in 0..n_faces-1 (no wrap-around of -1) and (n, 3)
+        finite barycentrics, one row per id."""
+        fid = check_indices(np.atleast_1d(np.asarray(faces)), self.n_faces, "faces", "faces")
+        w = as_float_array(np.atleast_2d(np.asarray(barycentric)), (len(fid), 3),
+                           "barycentric")
+        return fid.reshape(-1), w
 
     def normal_at(self, faces: ArrayLike, barycentric: ArrayLike) -> NDArray[np.float64]:
         """(n, 3) unit normals interpolated from vertex normals (smooth shading)."""
-        fid = np.asarray(faces, dtype=np.int64)
-        w = np.asarray(barycentric, dtype=np.float64)
+        fid, w = self._face_bary(faces, barycentric)
         n = np.einsum("ij,ijk->ik", w, self.vertex_normals[self._faces[fid]])
         return n / np.linalg.norm(n, axis=1, keepdims=True)
 
@@ -566,3 +578,21 @@ def weld(vertices: NDArray[np.float64], faces: NDArray[Any],
     if f.size and (f.min() < 0 or f.max() >= len(v)):
         return v, f.astype(np.int64)  # Surface() reports the bad indices
     return v[first], inverse.reshape(-1)[f].astype(np.int64)
+
+
+def _preflight(p: Path, ext: str, max_faces: int | None) -> None:
+    """Refuse a file too large to read, or one that declares more faces than the limit,
+    before it is parsed (fabkit.settings: max_input_mb, max_faces)."""
+    from fabkit import settings
+    from fabkit._util.meshfile import face_count_hint
+    from fabkit.errors import LimitExceeded
+    lim = settings.limits
+    settings.check_file_size(p, "mesh file", lim.max_input_mb, "FABKIT_MAX_INPUT_MB")
+    if ext not in MESH_FORMATS:
+        return
+    n = face_count_hint(p, ext)
+    cap = lim.max_faces if max_faces is None else max_faces
+    if n is not None and n > cap:
+        raise LimitExceeded(f"mesh file {str(p)[-100:]!r} has {n} faces, more than the limit "
+                            f"max_faces={cap}; decimate it, or raise the limit "
+                            "(FABKIT_MAX_FACES or fabkit.settings.set_limits)")

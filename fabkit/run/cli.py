@@ -83,7 +83,7 @@ def load_surface(spec: str, units: str = "mm", width: float | None = None) -> An
     """
     if not spec.startswith("builtin:"):
         from fabkit.geometry.surface import Surface
-        return Surface.load(spec, units=units, width=width)
+        return Surface.load(spec, units=units, width=width, repair=True)  # reoriented
     from fabkit.geometry.builtin import from_spec
     return from_spec(spec, units)
 
@@ -162,11 +162,38 @@ def _plain_warnings() -> None:
     warnings.showwarning = show
 
 
+#: commands that write no output folder
+_NO_OUT = ("info", "check", "list")
+
+
+def _interrupted(argv: Sequence[str]) -> str:
+    """The line for an interrupt: only a command with an output folder speaks of it."""
+    cmd = next((a for a in argv if not a.startswith("-")), "")
+    if cmd in _NO_OUT:
+        return "error: interrupted"
+    return "error: interrupted; the output folder was left as it was"
+
+
+def _exit_now(code: int) -> None:
+    """Flush the standard streams and end the process without freeing anything."""
+    import os
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit code."""
+    as_program = argv is None  # the process is the fabkit program, not a library caller
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
-    signals.install()
+    signals.install(watchdog=as_program)
+    from fabkit._util.stop import clear_stop
+    clear_stop()
+    signals.reset()
     if not debug:
         _plain_warnings()
     try:
@@ -203,18 +230,24 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("error: out of memory; make the job smaller (a larger pattern.width, fewer "  # noqa: T201
               "faces or generator rows/cols) or lower the limits in fabkit.settings",
               file=sys.stderr)
+        if as_program:
+            # the staging is already gone (removed while the error unwound); freeing the
+            # millions of objects still held by the traceback's frames can take minutes
+            # of CPU in C, deaf to SIGTERM: end the process now
+            _exit_now(2)
         return 2
     except RecursionError:
         print("error: the input is nested too deeply to read (a TOML, SVG or FOLD file "  # noqa: T201
               "with thousands of nested levels); flatten it", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("error: interrupted; the output folder was left as it was", file=sys.stderr)  # noqa: T201
+        signals.mark_reported()
+        print(_interrupted(argv), file=sys.stderr)  # noqa: T201
         return 130
     except Exception as exc:
         if _was_interrupted(exc):
-            print("error: interrupted; the output folder was left as it was",  # noqa: T201
-                  file=sys.stderr)
+            signals.mark_reported()
+            print(_interrupted(argv), file=sys.stderr)  # noqa: T201
             return 130
         if debug:
             traceback.print_exc()
