@@ -19,7 +19,7 @@ from __future__ import annotations
 import contextlib
 import io
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import ezdxf
@@ -111,7 +111,7 @@ def _dxf_bytes(doc: Any) -> bytes:
 
 
 def write_dxf(obj: Any, path: str | os.PathLike[str], profile: str | MachineProfile = "default",
-              labels: bool = True) -> Drawing:
+              labels: bool = True, decorate: Callable[[Any], None] | None = None) -> Drawing:
     """Write a DXF cut file.
 
     Parameters
@@ -122,6 +122,9 @@ def write_dxf(obj: Any, path: str | os.PathLike[str], profile: str | MachineProf
         Layer colours and linetypes (see :data:`fabkit.exporters.profiles.PROFILES`).
     labels : bool
         Write part ids as outlines on ``LABEL``.
+    decorate : callable, optional
+        Called with the ezdxf document after the strokes are added and before the audit,
+        to add entities of its own (e.g. the gridshell's CIRCLE holes and TEXT tags).
 
     Returns
     -------
@@ -137,6 +140,8 @@ def write_dxf(obj: Any, path: str | os.PathLike[str], profile: str | MachineProf
     drawing = to_drawing(obj, labels=labels)
     with _fixed_meta():
         doc = dxf_document(drawing, prof)
+        if decorate is not None:
+            decorate(doc)
         auditor = doc.audit()
         if auditor.has_errors:
             msgs = "; ".join(str(e.message) for e in auditor.errors[:5])

@@ -17,12 +17,10 @@ from typing import Any
 
 import numpy as np
 
-from fabkit._util.fileio import atomic_write
-from fabkit.errors import ExportError
-from fabkit.exporters.drawing import Drawing, to_drawing
-from fabkit.exporters.dxf import _dxf_bytes, _fixed_meta, dxf_document
+from fabkit.exporters.drawing import Drawing
+from fabkit.exporters.dxf import write_dxf
 from fabkit.exporters.parts import unit_scale
-from fabkit.exporters.profiles import MachineProfile, get_profile
+from fabkit.exporters.profiles import MachineProfile
 from fabkit.fabrication.flat_parts import Sheet
 from fabkit.fabrication.gridshell import hole_circles, tag_texts
 
@@ -54,12 +52,10 @@ def write_gridshell_dxf(sheet: Sheet, path: str | os.PathLike[str],
         An audit error or an unwritable folder (nothing is written).
     """
     from ezdxf.enums import TextEntityAlignment
-    prof = get_profile(profile)
     s = unit_scale(sheet.units)
     bare = replace(sheet, parts=[replace(p, holes=[]) for p in sheet.parts])
-    drawing = to_drawing(bare, labels=False)
-    with _fixed_meta():
-        doc = dxf_document(drawing, prof)
+
+    def holes_and_tags(doc: Any) -> None:
         if TAG_LAYER not in doc.layers:
             doc.layers.add(TAG_LAYER)
         msp = doc.modelspace()
@@ -74,14 +70,9 @@ def write_gridshell_dxf(sheet: Sheet, path: str | os.PathLike[str],
                                  rotation=ang, dxfattribs={"layer": TAG_LAYER})
                 e.set_placement((t["x"] * s, t["y"] * s),
                                 align=TextEntityAlignment.MIDDLE_CENTER)
-        auditor = doc.audit()
-        if auditor.has_errors:
-            msgs = "; ".join(str(e.message) for e in auditor.errors[:5])
-            raise ExportError(f"DXF audit found {len(auditor.errors)} errors: {msgs}")
-        data = _dxf_bytes(doc)
-    with atomic_write(path, "wb") as f:
-        f.write(data)
-    return drawing
+
+    return write_dxf(bare, path, profile, labels=False,
+                     decorate=holes_and_tags)
 
 
 def gridshell_preview(network: Any, surface: Any, path: str | os.PathLike[str], *,
