@@ -11,12 +11,15 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from fabkit._util.fileio import atomic_write
+from fabkit.errors import ExportError
 from fabkit.exporters.drawing import Drawing
 from fabkit.exporters.dxf import write_dxf
 from fabkit.exporters.parts import unit_scale
@@ -24,7 +27,7 @@ from fabkit.exporters.profiles import MachineProfile
 from fabkit.fabrication.flat_parts import Sheet
 from fabkit.fabrication.gridshell import hole_circles, tag_texts
 
-__all__ = ["gridshell_preview", "write_gridshell_dxf"]
+__all__ = ["drill", "gridshell_preview", "write_gridshell_dxf", "write_planks_step"]
 
 #: layer of the tags (engraved or marked, not cut)
 TAG_LAYER = "ENGRAVE"
@@ -73,6 +76,88 @@ def write_gridshell_dxf(sheet: Sheet, path: str | os.PathLike[str],
 
     return write_dxf(bare, path, profile, labels=False,
                      decorate=holes_and_tags)
+
+
+def drill(solid: Any, bolts: Sequence[Sequence[float]], depth: float, name: str) -> Any:
+    """``solid`` with a round hole per bolt: a cylinder of radius r along the bolt's
+    axis (x, y, z, nx, ny, nz, r; mm), ``depth`` to either side of (x, y, z), cut out
+    in one boolean; the result is checked like every solid (``BRepCheck_Analyzer``)."""
+    from OCP.BRepAlgoAPI import BRepAlgoAPI_Cut
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakeCylinder
+    from OCP.gp import gp_Ax2, gp_Dir, gp_Pnt
+    from OCP.TopAbs import TopAbs_SOLID
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+    from OCP.TopTools import TopTools_ListOfShape
+
+    from fabkit.exporters.brep import check_brep_solid
+    if not bolts:
+        return solid
+    tools = TopTools_ListOfShape()
+    for x, y, z, nx, ny, nz, r in bolts:
+        base = np.array([x, y, z]) - depth * np.array([nx, ny, nz])
+        ax = gp_Ax2(gp_Pnt(*map(float, base)), gp_Dir(float(nx), float(ny), float(nz)))
+        tools.Append(BRepPrimAPI_MakeCylinder(ax, float(r), 2.0 * depth).Shape())
+    args = TopTools_ListOfShape()
+    args.Append(solid)
+    cut = BRepAlgoAPI_Cut()
+    cut.SetArguments(args)
+    cut.SetTools(tools)
+    cut.Build()
+    if not cut.IsDone():
+        raise ExportError(f"plank {name}: drilling its {len(bolts)} bolt holes failed")
+    exp = TopExp_Explorer(cut.Shape(), TopAbs_SOLID)
+    found = []
+    while exp.More():
+        found.append(TopoDS.Solid_s(exp.Current()))
+        exp.Next()
+    if len(found) != 1:
+        raise ExportError(f"plank {name}: drilling its bolt holes left {len(found)} solids "
+                          "instead of one; give a smaller hole")
+    check_brep_solid(found[0], name)
+    return found[0]
+
+
+def write_planks_step(planks: Sequence[Any], bolts: dict[str, Sequence[Sequence[float]]],
+                      path: str | os.PathLike[str], *, depth: float,
+                      schema: str = "AP214", surfaces: Sequence[Any] | None = None) -> None:
+    """The STEP of thick planks with their bolt holes drilled.
+
+    Parameters
+    ----------
+    planks : sequence of ThickStrip
+        In mm (what :func:`fabkit.thickening.thicken_strip` makes).
+    bolts : dict
+        Plank id → bolts (x, y, z, nx, ny, nz, r), mm: ``meta["bolts"]`` of the
+        plank's developed part (:func:`fabkit.fabrication.gridshell.plank_parts`).
+    path : path-like
+    depth : float
+        How far each hole's cylinder reaches to either side of the design surface, mm
+        (more than the plank's distance from it plus its thickness).
+    schema : str
+    surfaces : sequence of Strip, optional
+        Design surfaces of the planks, added as ruled faces.
+
+    Raises
+    ------
+    ExportError
+        An invalid solid, a failed boolean, an unwritable folder (nothing is written).
+    """
+    from fabkit.exporters.brep import to_solids
+    from fabkit.exporters.parts import as_parts
+    from fabkit.exporters.step import step_bytes
+    parts = as_parts(list(planks))
+    solids = [drill(sol, bolts.get(p.name, ()), depth, p.name)
+              for p, sol in zip(parts, to_solids(parts, check=True), strict=True)]
+    allp: list[Any] = list(parts)
+    if surfaces:
+        from fabkit.exporters.ruled import ruled_face, ruled_parts
+        rparts = ruled_parts(list(surfaces))
+        allp += rparts
+        solids += [ruled_face(rp) for rp in rparts]
+    data = step_bytes(allp, solids, schema=schema)
+    with atomic_write(path, "wb") as f:
+        f.write(data)
 
 
 def gridshell_preview(network: Any, surface: Any, path: str | os.PathLike[str], *,

@@ -261,11 +261,45 @@ def test_cut_files_match_crossings_csv(tmp_path, sheet):
         assert set(solids) == set(holes)
         for p in rep["planks"]:
             # two layers, A on the surface and B under it: on R = 500 mm a 4 mm layer's
-            # volume differs from L·w·h by h/2R = 0.4 %; 1 % margin
+            # volume differs from L·w·h by h/2R = 0.4 %; 1 % margin; each 8 mm bolt hole
+            # takes π·4²·4 mm³ out of it
             assert solids[p["id"]].valid
-            assert solids[p["id"]].volume == pytest.approx(p["length"] * 40 * 4, rel=0.01)
+            assert solids[p["id"]].volume == pytest.approx(
+                p["length"] * 40 * 4 - holes[p["id"]] * math.pi * 16 * 4, rel=0.01)
+            # the holes read back from the STEP: one cylinder of radius 4 per DXF hole,
+            # its axis through a crossing of crossings.csv (written to 1e-6 mm; the axis
+            # is placed on the plank's polyline at the crossing's station)
+            axes = _hole_axes(solids[p["id"]].shape)
+            assert len(axes) == holes[p["id"]]
+            pts = np.array([[float(r[k]) for k in "xyz"] for r in rows
+                            if r["plank"] == p["id"]])
+            for loc, d, rad in axes:
+                assert rad == pytest.approx(4.0, abs=1e-9)
+                off = np.linalg.norm(np.cross(pts - loc, d), axis=1)
+                assert off.min() < 1e-3
     if sheet[0] < 800:  # the longest planks (~850 mm) do not fit a 580 mm usable length
         assert spliced and all(max(s["lengths"]) <= 580.0 for s in spliced)
+
+
+def _hole_axes(shape):
+    """(location, unit direction, radius) of every cylindrical face of a solid."""
+    from OCP.BRepAdaptor import BRepAdaptor_Surface
+    from OCP.GeomAbs import GeomAbs_Cylinder
+    from OCP.TopAbs import TopAbs_FACE
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+    out = []
+    exp = TopExp_Explorer(shape, TopAbs_FACE)
+    while exp.More():
+        srf = BRepAdaptor_Surface(TopoDS.Face_s(exp.Current()))
+        if srf.GetType() == GeomAbs_Cylinder:
+            cyl = srf.Cylinder()
+            a = cyl.Axis()
+            p, d = a.Location(), a.Direction()
+            out.append((np.array([p.X(), p.Y(), p.Z()]), np.array([d.X(), d.Y(), d.Z()]),
+                        cyl.Radius()))
+        exp.Next()
+    return out
 
 
 def test_cli_refuses_a_spacing_larger_than_the_surface(tmp_path, capsys):

@@ -251,6 +251,7 @@ def plank_parts(surface: Any, network: Any, *, width: float, thickness: float,
         kept: list[tuple[float, str, float]] = []
         skipped: list[dict[str, Any]] = []
         shared: list[dict[str, Any]] = []
+        bolts: list[tuple[float, ...]] = []
         for (station, partner, pst, _x), c, ax in zip(rows, pos, axis, strict=True):
             if not r <= station <= length - r:  # the hole would cut the plank's end
                 skipped.append({"plank": plank.id, "station": station, "partner": partner,
@@ -266,6 +267,7 @@ def plank_parts(surface: Any, network: Any, *, width: float, thickness: float,
                 continue
             holes.append(_circle(c, r))
             circles.append((float(c[0]), float(c[1]), r))
+            bolts.append(_bolt(plank.curve, arc, float(station), r))
             ang = math.degrees(math.atan2(ax[1], ax[0]))
             ht = 0.8 * th  # centred on the axis just past the hole (≈ 0.7·h per glyph)
             tp = c + ax * (r + 0.3 * th + 0.35 * ht * len(partner))
@@ -282,7 +284,7 @@ def plank_parts(surface: Any, network: Any, *, width: float, thickness: float,
                      "angle": math.degrees(math.atan2(a_id[0][1], a_id[0][0])),
                      "height": th, "kind": "plank"})
         meta = {**flat.meta, "circles": circles, "tags": tags, "family": plank.family,
-                "crossings": len(rows), "shared_holes": shared}
+                "crossings": len(rows), "shared_holes": shared, "bolts": bolts}
         flat = replace(flat, holes=holes, meta=meta)
         out.append(PlankPart(plank.id, strip, chk, flat, kept, skipped, straight, bow))
     return out
@@ -375,6 +377,18 @@ def split_plank(flat: FlatPanel, max_length: float) -> list[FlatPanel]:
 
 def _placed(flat: FlatPanel) -> NDArray[np.float64]:
     return np.asarray(flat.meta.get("placement", np.eye(3)), dtype=np.float64)
+
+
+def _bolt(curve: Any, arc: NDArray[np.float64], station: float, r: float
+          ) -> tuple[float, ...]:
+    """(x, y, z, nx, ny, nz, r): the bolt's axis through the plank's centre line at arc
+    length ``station``, along the surface normal there (surface units)."""
+    i = int(np.clip(np.searchsorted(arc, station, side="right") - 1, 0, len(arc) - 2))
+    t = float(np.clip((station - arc[i]) / max(arc[i + 1] - arc[i], 1e-300), 0.0, 1.0))
+    x = (1 - t) * curve.points[i] + t * curve.points[i + 1]
+    n = (1 - t) * curve.normals[i] + t * curve.normals[i + 1]
+    n = n / max(float(np.linalg.norm(n)), 1e-300)
+    return (*(float(v) for v in x), *(float(v) for v in n), float(r))
 
 
 def hole_circles(flat: FlatPanel) -> list[tuple[float, float, float]]:

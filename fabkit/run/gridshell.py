@@ -29,8 +29,7 @@ __all__ = ["run_gridshell"]
 def run_gridshell(job: Any, od: Any, stage: Any) -> tuple[dict[str, Any], list[Any]]:
     """Run a ``gridshell`` job into the staging folder ``od``; (report, images)."""
     from fabkit._util.fileio import atomic_write
-    from fabkit.exporters.gridshell import gridshell_preview, write_gridshell_dxf
-    from fabkit.exporters.step import write_step
+    from fabkit.exporters.gridshell import gridshell_preview, write_gridshell_dxf, write_planks_step
     from fabkit.exporters.svg import write_svg
     from fabkit.fabrication.checks import check_sheets
     from fabkit.fabrication.gridshell import crossings_csv, plank_parts, split_plank
@@ -124,8 +123,10 @@ def run_gridshell(job: Any, od: Any, stage: Any) -> tuple[dict[str, Any], list[A
                                            right=st.left), gs.thickness, offset="one-sided")
                      for st in strips]
             check_solids({t.id: t for t in thick})
-            write_step(thick, od.path("planks.step"), schema=job.outputs.step_schema,
-                       surfaces=strips)
+            # bolt holes through both layers, at the crossings the DXF drills
+            write_planks_step(thick, {p.id: p.flat.meta["bolts"] for p in fit},
+                              od.path("planks.step"), depth=2.0 * gs.thickness + 1.0,
+                              schema=job.outputs.step_schema, surfaces=strips)
         for ext in ("obj", "stl", "ply", "glb"):
             if ext in fmts:
                 from fabkit.exporters.meshes import write_mesh
