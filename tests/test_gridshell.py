@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import math
 from collections import Counter
 
@@ -322,3 +323,72 @@ def test_job_file_gridshell_table():
                        '[gridshell]\nangle_deg = 200\n')
     with pytest.raises(InvalidInput, match="input"):
         parse_job_text('name = "g"\nkind = "gridshell"\n')
+
+
+def _plane_points(tmp_path, a, b):
+    """A points file of straight planks across the 1 m square: family A at x = a,
+    family B at y = b, boundary to boundary."""
+    rows = ["family,x0,y0,z0,x1,y1,z1", "# A: x = const"]
+    rows += [f"A, {x:g}, -500, 0, {x:g}, 500, 0" for x in a]
+    rows += [f"B {-500:g} {y:g} 0 {500:g} {y:g} 0" for y in b]  # spaces work too
+    f = tmp_path / "points.csv"
+    f.write_text("\n".join(rows) + "\n")
+    return f
+
+
+def test_cli_gridshell_between_boundary_points_and_corner_coverage(tmp_path, capsys):
+    """On the flat 1 m square (20 × 20 quads, h = 50 mm) planks between chosen
+    points are the straight lines through them. Lines 180 mm apart, 90 mm from the
+    sides, leave no point farther than 90 mm < spacing/2 = 100 mm from a line of either
+    family; without the A line at x = −450 the vertices with x < −370 (three columns)
+    are bare and the quads between the third and fourth column half covered (one
+    triangle has one covered corner of three, the other two): coverage 1 − 2.5·h/1000
+    = 0.875, exactly; the two corners at x = −500 are bare."""
+    from fabkit.run.cli import main
+    xs = [-450, -270, -90, 90, 270, 450]
+    pts = _plane_points(tmp_path, xs[1:], xs)
+    out = tmp_path / "o"
+    code = main(["gridshell", "builtin:plane:20", "--spacing", "200", "--points", str(pts),
+                 "--width", "40", "--thickness", "4", "--hole", "8", "--formats", "dxf",
+                 "--sheet", "1220x610", "--out", str(out), "--quiet"])
+    assert code == 0, capsys.readouterr().err[-2000:]
+    rep = json.loads((out / "report.json").read_text())
+    sm = rep["summary"]
+    assert (sm["planks_a"], sm["planks_b"], sm["crossings"]) == (5, 6, 30)
+    assert sm["angle_deg"] is None and rep["network"]["params"]["method"] == "boundary_points"
+    assert sm["faces"] == 2 * 20 * 20
+    assert sm["grid_coverage"] == pytest.approx(1 - 2.5 * 50 / 1000, abs=1e-9)
+    assert (sm["corners"], sm["corners_covered"]) == (4, 2)
+    rows = list(csv.DictReader(io.StringIO((out / "crossings.csv").read_text())))
+    for r in rows:  # plank Ai is the i-th A row: it crosses at x = xs[i]
+        if r["plank"].startswith("A"):
+            # the shooting hits its end point to 1e-4 × spacing = 0.02 mm
+            assert float(r["x"]) == pytest.approx(xs[int(r["plank"][1:])], abs=0.02)
+    # a crossing angle and points together are refused, with one line
+    code = main(["gridshell", "builtin:plane:20", "--spacing", "200", "--points", str(pts),
+                 "--angle-deg", "60", "--out", str(tmp_path / "o2"), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "not both" in err[0]
+
+
+def test_points_file_errors_and_job_file(tmp_path):
+    from fabkit.patterns.network import read_boundary_points
+    from fabkit.run.jobs import parse_job_text
+    f = _plane_points(tmp_path, [0.0], [1.0, 2.0])
+    (af, _), (_, bt) = read_boundary_points(f, scale=2.0)
+    assert af.tolist() == [[0, -1000, 0]] and bt[:, 1].tolist() == [2.0, 4.0]
+    bad = tmp_path / "bad.txt"
+    bad.write_text("A 0 0 0 1 1 1\nC 0 0 0 1 1 1\n")
+    with pytest.raises(InvalidInput, match="line 2"):
+        read_boundary_points(bad)
+    bad.write_text("A 0 0 0 1 1 1\n")
+    with pytest.raises(InvalidInput, match="family B"):
+        read_boundary_points(bad)
+    with pytest.raises(InvalidInput, match="does not exist"):
+        read_boundary_points(tmp_path / "none.txt")
+    job = parse_job_text('name = "g"\nkind = "gridshell"\n[input]\nbuiltin = "plane"\n'
+                         '[gridshell]\npoints = "points.csv"\n')
+    assert job.gridshell.points == "points.csv"
+    with pytest.raises(InvalidInput, match="not both"):
+        parse_job_text('name = "g"\nkind = "gridshell"\n[input]\nbuiltin = "plane"\n'
+                       '[gridshell]\npoints = "p.csv"\nangle_deg = 60\n')

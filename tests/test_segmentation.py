@@ -220,20 +220,32 @@ def test_segmented_is_a_pattern_method_of_jobs_and_cli(capsys):
     assert "segmented" in capsys.readouterr().out
 
 
-def test_cli_segmented_pattern_with_patch_picture(tmp_path, capsys):
+def test_cli_segmented_pattern_covers_the_negatively_curved_shell_with_holes(tmp_path,
+                                                                             capsys):
+    """Issue #20's done criterion through the CLI: the half tunnel (K mostly < 0, two
+    holes, metres) gets a segmented pattern whose panels cover ≥ 95 % of it within
+    ±7 % (the criterion itself, not a measured value); the report, the patch picture
+    and segmentation.json agree, and the coverage recomputed from segmentation.json on
+    the surface matches the report's."""
+    from pathlib import Path
+
+    from fabkit.geometry.surface import Surface
     from fabkit.run.cli import main
+    mesh = Path(__file__).parent / "data" / "meshes" / "halftunnel.off"
     out = tmp_path / "o"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        code = main(["panels", "builtin:two_lobes:17", "--width", "700", "--pattern",
-                     "segmented", "--thickness", "4", "--allow-inadmissible", "--formats",
-                     "dxf,png", "--out", str(out), "--quiet"])
+        code = main(["panels", str(mesh), "--units", "m", "--width", "2m", "--pattern",
+                     "segmented", "--thickness", "6mm", "--material", "steel", "--sheet",
+                     "12m x 3m", "--allow-inadmissible", "--formats", "dxf,png", "--out",
+                     str(out), "--quiet"])
     assert code == 0, capsys.readouterr().err[-2000:]
     rep = json.loads((out / "report.json").read_text())
     assert rep["summary"]["pattern"] == "segmented"
     seg = rep["segmentation"]
-    assert rep["summary"]["patches"] == seg["n_patches"] == len(seg["patches"]) >= 1
+    assert rep["summary"]["patches"] == seg["n_patches"] == len(seg["patches"]) >= 2
     assert rep["summary"]["patch_area_within"] == seg["area_within"]
+    assert seg["coverage_within"] >= 0.95
     assert (out / "patches.png").is_file()
     assert "patches.png" in (out / "report.html").read_text()
     data = json.loads((out / "segmentation.json").read_text())
@@ -241,3 +253,7 @@ def test_cli_segmented_pattern_with_patch_picture(tmp_path, capsys):
     assert len(data["labels"]) == rep["summary"]["faces"]  # one patch label per face
     assert sorted(f for p in data["patches"] for f in p["faces"]) == list(
         range(rep["summary"]["faces"]))
+    m = Surface.load(mesh, units="m")
+    s = Surface(np.asarray(m.vertices) * 1000.0, m.faces, units="mm", name=m.name)
+    again = Segmentation.load(out / "segmentation.json", s).coverage(s)
+    assert again["coverage_within"] == pytest.approx(seg["coverage_within"], abs=1e-12)

@@ -45,7 +45,9 @@ True
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -62,7 +64,8 @@ from fabkit.geometry.surface import Surface
 from fabkit.patterns.metrics import curve_distance
 from fabkit.patterns.pattern import default_source, join_rays, reverse_curve
 
-__all__ = ["Crossing", "GeodesicNetwork", "Plank", "geodesic_network"]
+__all__ = ["Crossing", "GeodesicNetwork", "Plank", "geodesic_network", "grid_coverage",
+           "read_boundary_points"]
 
 FAMILIES = ("A", "B")
 #: Samples per new plank at which the distance to the previous one is fitted.
@@ -509,6 +512,59 @@ def _drop_loose(planks: list[Plank], xs: list[Crossing], min_crossings: int
         xs = [c for c in xs if c.a not in loose and c.b not in loose]
 
 
+def read_boundary_points(path: str | os.PathLike[str], scale: float = 1.0) -> tuple[
+        tuple[NDArray[np.float64], NDArray[np.float64]],
+        tuple[NDArray[np.float64], NDArray[np.float64]]]:
+    """Boundary points of planks from a text file, for ``geodesic_network``.
+
+    One plank a row: ``family x0 y0 z0 x1 y1 z1`` — family ``A`` or ``B``, the
+    plank's start and end point; separated by commas or white space; blank lines,
+    ``#`` comments and a header row starting with ``family`` are skipped. Rows of a
+    family keep their order (plank i of the family is its i-th row).
+
+    Parameters
+    ----------
+    path : path-like
+    scale : float
+        Multiplies the coordinates (model units → the surface's units).
+
+    Returns
+    -------
+    ((a_from, a_to), (b_from, b_to)) : (n, 3) float64 arrays
+
+    Raises
+    ------
+    InvalidInput
+        A missing file, a row that is not a family and six numbers (its line number
+        named), a family without rows.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise InvalidInput(f"points file {str(p)!r} does not exist; give a text file with "
+                           "one plank a row: family x0 y0 z0 x1 y1 z1")
+    rows: dict[str, list[list[float]]] = {f: [] for f in FAMILIES}
+    for no, line in enumerate(p.read_text(encoding="utf-8").splitlines(), 1):
+        text = line.split("#", 1)[0].replace(",", " ").split()
+        if not text or (not rows["A"] and not rows["B"] and text[0].lower() == "family"):
+            continue
+        fam = text[0].upper()
+        try:
+            vals = [float(v) for v in text[1:]]
+        except ValueError:
+            vals = []
+        if fam not in rows or len(vals) != 6 or not all(math.isfinite(v) for v in vals):
+            raise InvalidInput(f"points file {str(p)!r}, line {no}: expected 'family x0 y0 "
+                               f"z0 x1 y1 z1' (family A or B, six numbers), got "
+                               f"{line.strip()[:80]!r}")
+        rows[fam].append(vals)
+    for f in FAMILIES:
+        if not rows[f]:
+            raise InvalidInput(f"points file {str(p)!r} has no plank of family {f}; give at "
+                               f"least one row '{f} x0 y0 z0 x1 y1 z1'")
+    arr = {f: np.asarray(rows[f], dtype=np.float64) * float(scale) for f in FAMILIES}
+    return ((arr["A"][:, :3], arr["A"][:, 3:]), (arr["B"][:, :3], arr["B"][:, 3:]))
+
+
 def geodesic_network(surface: Surface, *, spacing: float, angle: float | None = None,
                      boundary_points: Any = None, direction: str | ArrayLike = "longest",
                      even: bool = True, min_crossings: int | None = None,
@@ -625,7 +681,66 @@ def geodesic_network(surface: Surface, *, spacing: float, angle: float | None = 
                             "another angle or other boundary points")
     metrics = _metrics(planks, xs, w)
     metrics.update(dropped=dropped, traces=n_traces)
+    metrics.update(grid_coverage(surface, planks, max(w, metrics["neighbour_max"] or 0.0)))
     return GeodesicNetwork(tuple(planks), tuple(xs), w, ang, surface.units, params, metrics)
+
+
+def grid_coverage(surface: Surface, planks: list[Plank] | tuple[Plank, ...],
+                  spacing: float, corner_angle: float = math.radians(150.0)
+                  ) -> dict[str, Any]:
+    """How much of the surface, and of its corners, the grid of planks covers.
+
+    Inside a cell of the grid every point is within half the local spacing of a plank
+    of each family (the cell's two pairs of sides are planks of the two families).
+    A vertex counts as covered when it lies within ``spacing / 2`` of a plank of family A
+    and of one of family B (beyond a plank's free end its cells stop); faces count by
+    the share of their covered corners, weighted by area. Corners are boundary
+    vertices whose interior angle (sum of the face angles there) is below
+    ``corner_angle``: where a single seed curve does not reach, the families must.
+
+    Parameters
+    ----------
+    surface : Surface
+    planks : sequence of Plank
+    spacing : float
+        The largest distance between neighbouring planks (model units).
+    corner_angle : float
+        Interior angle below which a boundary vertex is a corner, radians.
+
+    Returns
+    -------
+    dict
+        ``grid_coverage`` (share of the area covered), ``n_corners``,
+        ``corners_covered`` (corners whose vertex is covered), ``corner_coverage``
+        (share of the area within one spacing of a corner that is covered; None
+        without corners).
+    """
+    from fabkit.patterns.metrics import end_on_boundary
+    V = surface.vertices
+    near = {f: np.zeros(len(V), bool) for f in FAMILIES}
+    for p in planks:
+        d, foot = curve_distance(V, surface.vertex_normals, p.curve)
+        a, b = end_on_boundary(surface, p.curve)
+        end = ((foot <= 1e-9) & (not a)) | ((foot >= len(p.curve) - 1 - 1e-9) & (not b))
+        near[p.family] |= (d <= 0.5 * spacing) & ~end
+    cov = near["A"] & near["B"]
+    fa = surface.face_areas
+    share = cov[surface.faces].mean(1)
+    out: dict[str, Any] = {"grid_coverage": float((share * fa).sum() / fa.sum())}
+    corners = np.nonzero(surface.is_boundary_vertex
+                         & (surface.vertex_angle_sums < corner_angle))[0]
+    out["n_corners"] = len(corners)
+    out["corners_covered"] = int(cov[corners].sum())
+    if len(corners):
+        cen = V[surface.faces].mean(1)
+        from scipy.spatial import cKDTree
+        dist, _ = cKDTree(V[corners]).query(cen)
+        sel = dist <= spacing
+        out["corner_coverage"] = (float((share[sel] * fa[sel]).sum() / fa[sel].sum())
+                                  if sel.any() else None)
+    else:
+        out["corner_coverage"] = None
+    return out
 
 
 def _metrics(planks: list[Plank], xs: list[Crossing], w: float) -> dict[str, Any]:

@@ -204,12 +204,15 @@ def _gridshell_job(args: argparse.Namespace) -> Any:
                            if args.mesh.startswith("builtin:") else
                            {"mesh": str(Path(args.mesh).resolve())})
     g: dict[str, Any] = {"spacing": parse_length(args.spacing, "--spacing"),
-                         "angle_deg": args.angle_deg,
                          "width": parse_length(args.width, "--width"),
                          "thickness": parse_length(args.thickness, "--thickness"),
                          "hole": parse_length(args.hole, "--hole"),
                          "material": args.material, "even": not args.no_even,
                          "allow_inadmissible": args.allow_inadmissible}
+    if args.angle_deg is not None:
+        g["angle_deg"] = args.angle_deg
+    if args.points is not None:
+        g["points"] = str(Path(args.points).resolve())
     sheet: dict[str, Any] = {"size": list(_sheet(args.sheet)),
                              "kerf": parse_length(args.kerf, "--kerf", allow_zero=True)}
     doc = {"name": _safe_name(Path(args.mesh).stem, "gridshell"), "kind": "gridshell",
@@ -451,9 +454,13 @@ def register(sub: Any, common: Callable[..., None]) -> None:
     g.add_argument("--spacing", required=True,
                    help="distance between neighbouring planks of a family: mm, or with a "
                         "unit (0.3m), whatever --units is; required")
-    g.add_argument("--angle-deg", type=float, default=90.0, dest="angle_deg",
+    g.add_argument("--angle-deg", type=float, default=None, dest="angle_deg",
                    help="crossing angle of the two families at the centre, degrees, 10..170 "
-                        "(default: %(default)s°)")
+                        "(default: 90°; not with --points)")
+    g.add_argument("--points", default=None, metavar="FILE",
+                   help="planks between chosen points instead of a crossing angle: a text "
+                        "file, one plank a row 'family x0 y0 z0 x1 y1 z1' (family A or B, "
+                        "model units, commas or spaces, # comments)")
     g.add_argument("--width", default="60",
                    help="plank width: mm unless a unit is given (default: %(default)s mm)")
     g.add_argument("--thickness", default="6",

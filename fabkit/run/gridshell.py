@@ -57,8 +57,16 @@ def run_gridshell(job: Any, od: Any, stage: Any) -> tuple[dict[str, Any], list[A
                 f"{_limits.limits.max_panels} (FABKIT_MAX_PANELS); check --units "
                 f"(now {job.units}) or give a larger spacing")
     with stage("network"):
-        net = geodesic_network(surface, spacing=gs.spacing, angle=math.radians(gs.angle_deg),
-                               even=gs.even, min_crossings=gs.min_crossings)
+        if gs.points is not None:
+            from fabkit.patterns.network import read_boundary_points
+            bp = read_boundary_points(job.resolve(gs.points), scale=scale)
+            net = geodesic_network(surface, spacing=gs.spacing, boundary_points=bp,
+                                   even=gs.even, min_crossings=gs.min_crossings
+                                   if "min_crossings" in gs.model_fields_set else None)
+        else:
+            net = geodesic_network(surface, spacing=gs.spacing,
+                                   angle=math.radians(gs.angle_deg), even=gs.even,
+                                   min_crossings=gs.min_crossings)
         check_count("panels", len(net.planks), _limits.limits.max_panels)
     with stage("planks"):
         parts = plank_parts(surface, net, width=gs.width, thickness=gs.thickness,
@@ -167,7 +175,8 @@ def run_gridshell(job: Any, od: Any, stage: Any) -> tuple[dict[str, Any], list[A
     summary = {"surface": surface.name, "units": "mm", "model_units": job.units,
                "mm_per_model_unit": scale, "faces": surface.n_faces,
                "spacing": gs.spacing, "spacing_model": gs.spacing / scale,
-               "angle_deg": gs.angle_deg, "width": gs.width, "thickness": gs.thickness,
+               "angle_deg": None if gs.points is not None else gs.angle_deg,
+               "width": gs.width, "thickness": gs.thickness,
                "material": material.name, "planks": len(parts),
                "planks_a": m["planks"]["A"], "planks_b": m["planks"]["B"],
                "crossings": len(net.crossings),
@@ -175,6 +184,8 @@ def run_gridshell(job: Any, od: Any, stage: Any) -> tuple[dict[str, Any], list[A
                "shared_holes": sum(len(p.flat.meta["shared_holes"]) for p in fit),
                "neighbour_min_rel": m["neighbour_min_rel"],
                "neighbour_max_rel": m["neighbour_max_rel"],
+               "grid_coverage": m["grid_coverage"], "corner_coverage": m["corner_coverage"],
+               "corners": m["n_corners"], "corners_covered": m["corners_covered"],
                "straightness_max_mm_per_m": 1000.0 * max(p.straightness for p in parts),
                "utilisation_max": max(max(p.check.utilisation.values()) for p in parts),
                "left_out": len(left_out), "spliced": len(splices), "sheets": len(sheets),

@@ -142,9 +142,20 @@ class GridshellSpec(_Strict):
     hole: Length = 10.0
     #: fit each plank's start and launch angle to keep the spacing (paper 1 evolution)
     even: bool = True
-    #: planks with fewer crossings are left out
+    #: planks with fewer crossings are left out (default 2, with ``points`` 0)
     min_crossings: Annotated[int, Field(ge=0, le=1000)] = 2
     allow_inadmissible: bool = False
+    #: planks between chosen points instead of a crossing angle: a text file, one plank
+    #: a row ``family x0 y0 z0 x1 y1 z1`` (family A or B, model units, commas or
+    #: spaces; see :func:`fabkit.patterns.network.read_boundary_points`)
+    points: str | None = None
+
+    @model_validator(mode="after")
+    def _angle_or_points(self) -> GridshellSpec:
+        if self.points is not None and "angle_deg" in self.model_fields_set:
+            raise ValueError("give either angle_deg (crossing angle at the centre) or "
+                             "points (where each plank starts and ends), not both")
+        return self
 
 
 DEFAULT_GENERATOR = "miura:rows=4,cols=6,a=120,b=100,alpha_deg=70"
