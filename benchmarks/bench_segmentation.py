@@ -2,9 +2,10 @@
 
 Runs ``fabkit panels tests/data/meshes/halftunnel.off --pattern segmented`` and the same
 with ``--pattern evolution`` through the CLI and prints, from each report.json, the panel
-coverage, the share of the surface in patches whose family holds the tolerance, and the
-time; the ratios are segmented / evolution in the same run. Minutes on two cores: kept out
-of the test suite.
+coverage, the pattern coverage, the segmented pattern's coverage within tolerance
+(``segmentation.coverage_within``), the share of the surface in patches whose family
+holds the tolerance, and the time; the ratios are segmented / evolution in the same run.
+Minutes on two cores: kept out of the test suite.
 
 Usage: python benchmarks/bench_segmentation.py [--width 2m] [--out DIR]
 """
@@ -35,8 +36,11 @@ def run(method: str, width: str, out: Path) -> dict[str, object]:
     if p.returncode == 0 and rep.is_file():
         r = json.loads(rep.read_text())
         s = r.get("summary", {})
+        sg = r.get("segmentation", {})
         rec.update(coverage=s.get("coverage"), patches=s.get("patches"),
                    patch_area_within=s.get("patch_area_within"),
+                   coverage_within=sg.get("coverage_within"),
+                   pattern_coverage=r.get("coverage", {}).get("pattern_coverage"),
                    fraction_within=r.get("pattern_metrics", {}).get("fraction_within"))
     else:
         rec["error"] = (p.stderr.strip().splitlines() or [""])[-1][:200]

@@ -207,6 +207,36 @@ def test_bad_labels(lobes):
         segment(lobes, width=W, labels=np.full(lobes.n_faces, 0.5))
 
 
+def test_coverage_within_tolerance_on_a_plane():
+    """Straight lines x = −400 … 400 mm, 200 mm apart, on the 1 m square (h = 50 mm):
+    every vertex lies within w(1 + τ)/2 = 107 mm of a line whose width is exactly w, so
+    all of it is covered within tolerance. Say the line at x = −400 had neighbours
+    260 mm away (+30 %): the vertices nearer than 107 mm to it and to no other line
+    (x ≤ −350, four columns) no longer count, the quads between x = −350 and −300 count
+    half (their triangles have one and two good corners of three): 1 − 3.5·50/1000 =
+    0.825, exactly; the coverage itself stays 1. A sample no neighbour faces (NaN: a
+    free panel edge at a seam or the boundary) holds."""
+    from fabkit.patterns.pattern import parallel_transport
+    from fabkit.patterns.segmentation import coverage_within
+    s = surfaces.plane(1000.0, 1000.0, resolution=21)
+    pat = parallel_transport(s, width=200.0, curve=default_source(s, [1.0, 0.0, 0.0]),
+                             offset=100.0)
+    xs = [float(c.points[:, 0].mean()) for c in pat.curves]
+    assert np.allclose(sorted(xs), [-400, -200, 0, 200, 400], atol=1e-9)
+    ws = [pat.nearest_widths(i) for i in range(len(pat.curves))]
+    held = [False] * len(ws)
+    assert coverage_within(s, list(pat.curves), ws, held, 200.0, 0.07)["coverage_within"] \
+        == pytest.approx(1.0, abs=1e-12)
+    i = int(np.argmin(xs))
+    ws[i] = np.full(len(ws[i]), 260.0)
+    got = coverage_within(s, list(pat.curves), ws, held, 200.0, 0.07)
+    assert got["coverage_within"] == pytest.approx(0.825, abs=1e-12)
+    assert got["coverage"] == pytest.approx(1.0, abs=1e-12)
+    ws[i] = np.full(len(ws[i]), np.nan)
+    assert coverage_within(s, list(pat.curves), ws, held, 200.0, 0.07)["coverage_within"] \
+        == pytest.approx(1.0, abs=1e-12)
+
+
 def test_segmented_is_a_pattern_method_of_jobs_and_cli(capsys):
     from pydantic import ValidationError
 

@@ -23,13 +23,23 @@ parallel transport, Fig. 4). :func:`segment` does exactly that:
    (pieces below ``min_faces`` join the neighbour they share most edges with; the
    faces under a cut go to the side most of their neighbours are on).
 3. **A pattern per patch**: evolution or parallel transport (or the level-set
-   method) on the patch alone. A patch *holds* when its pattern's width deviation
+   method) on the patch alone. For the evolution the best of several candidates is
+   kept: the evolution from the cut family's direction, the same family moved across
+   so that its panels reach both patch borders (where the first leaves more than τ of
+   the patch bare), parallel transport with its samples centred on the patch, and,
+   where none holds, the one geodesic whose panel covers most of the patch; a family
+   that holds beats one that does not, then the larger coverage within tolerance
+   wins. A patch *holds* when its pattern's width deviation
    (:func:`fabkit.patterns.pattern.pattern_metrics`, distance to the nearest
    neighbour curve) stays within ``tolerance`` and, for the evolution, no curve needs
    a breakpoint (every curve is one geodesic). A patch that does not hold is grown
    and cut again (its own evolution is the family of step 1), until every patch
    holds, nothing separates, or ``max_patches`` is reached.
-4. **Seams**: where two patches meet, their panels meet at an angle; every seam is
+4. **Coverage within tolerance** (:func:`coverage_within`, ``metrics
+   ["coverage_within"]``): the share of the surface within w·(1 + τ)/2 of a curve
+   whose strip width there holds ±τ (or whose panel edge is free, at a seam or the
+   boundary).
+5. **Seams**: where two patches meet, their panels meet at an angle; every seam is
    reported with its length and the angle between the two families' directions
    (``Segmentation.seams``).
 
@@ -266,7 +276,9 @@ class Segmentation:
         Polylines between patches (where strips end).
     params : dict
     metrics : dict
-        ``n_patches``, ``all_within``, ``area_within`` (share of the area in patches
+        ``n_patches``, ``coverage_within`` (:func:`coverage_within` over all patches),
+        ``panel_coverage`` (within w·(1 + τ)/2 of a curve at all), ``all_within``,
+        ``area_within`` (share of the area in patches
         that hold), ``whole`` (the single-family result on the whole surface,
         automatic mode), ``patches`` (per-patch metrics), ``n_splits``, ``cuts``
         (breakpoint paths cut along, per split), ``boundary_length``.

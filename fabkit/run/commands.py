@@ -460,7 +460,8 @@ def register(sub: Any, common: Callable[..., None]) -> None:
     g.add_argument("--points", default=None, metavar="FILE",
                    help="planks between chosen points instead of a crossing angle: a text "
                         "file, one plank a row 'family x0 y0 z0 x1 y1 z1' (family A or B, "
-                        "model units, commas or spaces, # comments)")
+                        "model units, commas or spaces, # comments) (default: none, planks "
+                        "cross at --angle-deg)")
     g.add_argument("--width", default="60",
                    help="plank width: mm unless a unit is given (default: %(default)s mm)")
     g.add_argument("--thickness", default="6",
