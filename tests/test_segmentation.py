@@ -254,8 +254,8 @@ def test_cli_segmented_pattern_covers_the_negatively_curved_shell_with_holes(tmp
                                                                              capsys):
     """Issue #20's done criterion through the CLI: the half tunnel (K mostly < 0, two
     holes, metres) gets a segmented pattern whose panels cover ≥ 95 % of it within
-    ±7 % (the criterion itself, not a measured value); the report, the patch picture
-    and segmentation.json agree, and the coverage recomputed from segmentation.json on
+    ±7 % (the criterion itself, not a measured value); the report and
+    segmentation.json agree, and the coverage recomputed from segmentation.json on
     the surface matches the report's."""
     from pathlib import Path
 
@@ -267,7 +267,7 @@ def test_cli_segmented_pattern_covers_the_negatively_curved_shell_with_holes(tmp
         warnings.simplefilter("ignore")
         code = main(["panels", str(mesh), "--units", "m", "--width", "2m", "--pattern",
                      "segmented", "--thickness", "6mm", "--material", "steel", "--sheet",
-                     "12m x 3m", "--allow-inadmissible", "--formats", "dxf,png", "--out",
+                     "12m x 3m", "--allow-inadmissible", "--formats", "dxf", "--out",
                      str(out), "--quiet"])
     assert code == 0, capsys.readouterr().err[-2000:]
     rep = json.loads((out / "report.json").read_text())
@@ -276,8 +276,8 @@ def test_cli_segmented_pattern_covers_the_negatively_curved_shell_with_holes(tmp
     assert rep["summary"]["patches"] == seg["n_patches"] == len(seg["patches"]) >= 2
     assert rep["summary"]["patch_area_within"] == seg["area_within"]
     assert seg["coverage_within"] >= 0.95
-    assert (out / "patches.png").is_file()
-    assert "patches.png" in (out / "report.html").read_text()
+    # (no png: the pictures cost ~9 s of CPU here; the patch picture is drawn in
+    # test_patch_preview)
     data = json.loads((out / "segmentation.json").read_text())
     assert data["format"] == "fabkit.segmentation/1" and data["units"] == "mm"
     assert len(data["labels"]) == rep["summary"]["faces"]  # one patch label per face
