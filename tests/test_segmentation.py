@@ -207,6 +207,36 @@ def test_bad_labels(lobes):
         segment(lobes, width=W, labels=np.full(lobes.n_faces, 0.5))
 
 
+def test_coverage_within_tolerance_on_a_plane():
+    """Straight lines x = −400 … 400 mm, 200 mm apart, on the 1 m square (h = 50 mm):
+    every vertex lies within w(1 + τ)/2 = 107 mm of a line whose width is exactly w, so
+    all of it is covered within tolerance. Say the line at x = −400 had neighbours
+    260 mm away (+30 %): the vertices nearer than 107 mm to it and to no other line
+    (x ≤ −350, four columns) no longer count, the quads between x = −350 and −300 count
+    half (their triangles have one and two good corners of three): 1 − 3.5·50/1000 =
+    0.825, exactly; the coverage itself stays 1. A sample no neighbour faces (NaN: a
+    free panel edge at a seam or the boundary) holds."""
+    from fabkit.patterns.pattern import parallel_transport
+    from fabkit.patterns.segmentation import coverage_within
+    s = surfaces.plane(1000.0, 1000.0, resolution=21)
+    pat = parallel_transport(s, width=200.0, curve=default_source(s, [1.0, 0.0, 0.0]),
+                             offset=100.0)
+    xs = [float(c.points[:, 0].mean()) for c in pat.curves]
+    assert np.allclose(sorted(xs), [-400, -200, 0, 200, 400], atol=1e-9)
+    ws = [pat.nearest_widths(i) for i in range(len(pat.curves))]
+    held = [False] * len(ws)
+    assert coverage_within(s, list(pat.curves), ws, held, 200.0, 0.07)["coverage_within"] \
+        == pytest.approx(1.0, abs=1e-12)
+    i = int(np.argmin(xs))
+    ws[i] = np.full(len(ws[i]), 260.0)
+    got = coverage_within(s, list(pat.curves), ws, held, 200.0, 0.07)
+    assert got["coverage_within"] == pytest.approx(0.825, abs=1e-12)
+    assert got["coverage"] == pytest.approx(1.0, abs=1e-12)
+    ws[i] = np.full(len(ws[i]), np.nan)
+    assert coverage_within(s, list(pat.curves), ws, held, 200.0, 0.07)["coverage_within"] \
+        == pytest.approx(1.0, abs=1e-12)
+
+
 def test_segmented_is_a_pattern_method_of_jobs_and_cli(capsys):
     from pydantic import ValidationError
 
@@ -220,24 +250,40 @@ def test_segmented_is_a_pattern_method_of_jobs_and_cli(capsys):
     assert "segmented" in capsys.readouterr().out
 
 
-def test_cli_segmented_pattern_with_patch_picture(tmp_path, capsys):
+def test_cli_segmented_pattern_covers_the_negatively_curved_shell_with_holes(tmp_path,
+                                                                             capsys):
+    """Issue #20's done criterion through the CLI: the half tunnel (K mostly < 0, two
+    holes, metres) gets a segmented pattern whose panels cover ≥ 95 % of it within
+    ±7 % (the criterion itself, not a measured value); the report and
+    segmentation.json agree, and the coverage recomputed from segmentation.json on
+    the surface matches the report's."""
+    from pathlib import Path
+
+    from fabkit.geometry.surface import Surface
     from fabkit.run.cli import main
+    mesh = Path(__file__).parent / "data" / "meshes" / "halftunnel.off"
     out = tmp_path / "o"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        code = main(["panels", "builtin:two_lobes:17", "--width", "700", "--pattern",
-                     "segmented", "--thickness", "4", "--allow-inadmissible", "--formats",
-                     "dxf,png", "--out", str(out), "--quiet"])
+        code = main(["panels", str(mesh), "--units", "m", "--width", "2m", "--pattern",
+                     "segmented", "--thickness", "6mm", "--material", "steel", "--sheet",
+                     "12m x 3m", "--allow-inadmissible", "--formats", "dxf", "--out",
+                     str(out), "--quiet"])
     assert code == 0, capsys.readouterr().err[-2000:]
     rep = json.loads((out / "report.json").read_text())
     assert rep["summary"]["pattern"] == "segmented"
     seg = rep["segmentation"]
-    assert rep["summary"]["patches"] == seg["n_patches"] == len(seg["patches"]) >= 1
+    assert rep["summary"]["patches"] == seg["n_patches"] == len(seg["patches"]) >= 2
     assert rep["summary"]["patch_area_within"] == seg["area_within"]
-    assert (out / "patches.png").is_file()
-    assert "patches.png" in (out / "report.html").read_text()
+    assert seg["coverage_within"] >= 0.95
+    # (no png: the pictures cost ~9 s of CPU here; the patch picture is drawn in
+    # test_patch_preview)
     data = json.loads((out / "segmentation.json").read_text())
     assert data["format"] == "fabkit.segmentation/1" and data["units"] == "mm"
     assert len(data["labels"]) == rep["summary"]["faces"]  # one patch label per face
     assert sorted(f for p in data["patches"] for f in p["faces"]) == list(
         range(rep["summary"]["faces"]))
+    m = Surface.load(mesh, units="m")
+    s = Surface(np.asarray(m.vertices) * 1000.0, m.faces, units="mm", name=m.name)
+    again = Segmentation.load(out / "segmentation.json", s).coverage(s)
+    assert again["coverage_within"] == pytest.approx(seg["coverage_within"], abs=1e-12)

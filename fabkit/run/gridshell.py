@@ -29,8 +29,7 @@ __all__ = ["run_gridshell"]
 def run_gridshell(job: Any, od: Any, stage: Any) -> tuple[dict[str, Any], list[Any]]:
     """Run a ``gridshell`` job into the staging folder ``od``; (report, images)."""
     from fabkit._util.fileio import atomic_write
-    from fabkit.exporters.gridshell import gridshell_preview, write_gridshell_dxf
-    from fabkit.exporters.step import write_step
+    from fabkit.exporters.gridshell import gridshell_preview, write_gridshell_dxf, write_planks_step
     from fabkit.fabrication.checks import check_sheets
     from fabkit.fabrication.gridshell import crossings_csv, plank_parts, split_plank
     from fabkit.fabrication.layout import layout, layout_summary
@@ -58,8 +57,16 @@ def run_gridshell(job: Any, od: Any, stage: Any) -> tuple[dict[str, Any], list[A
                 f"{_limits.limits.max_panels} (FABKIT_MAX_PANELS); check --units "
                 f"(now {job.units}) or give a larger spacing")
     with stage("network"):
-        net = geodesic_network(surface, spacing=gs.spacing, angle=math.radians(gs.angle_deg),
-                               even=gs.even, min_crossings=gs.min_crossings)
+        if gs.points is not None:
+            from fabkit.patterns.network import read_boundary_points
+            bp = read_boundary_points(job.resolve(gs.points), scale=scale)
+            net = geodesic_network(surface, spacing=gs.spacing, boundary_points=bp,
+                                   even=gs.even, min_crossings=gs.min_crossings
+                                   if "min_crossings" in gs.model_fields_set else None)
+        else:
+            net = geodesic_network(surface, spacing=gs.spacing,
+                                   angle=math.radians(gs.angle_deg), even=gs.even,
+                                   min_crossings=gs.min_crossings)
         check_count("panels", len(net.planks), _limits.limits.max_panels)
     with stage("planks"):
         parts = plank_parts(surface, net, width=gs.width, thickness=gs.thickness,
@@ -115,8 +122,10 @@ def run_gridshell(job: Any, od: Any, stage: Any) -> tuple[dict[str, Any], list[A
                                            right=st.left), gs.thickness, offset="one-sided")
                      for st in strips]
             check_solids({t.id: t for t in thick})
-            write_step(thick, od.path("planks.step"), schema=job.outputs.step_schema,
-                       surfaces=strips)
+            # bolt holes through both layers, at the crossings the DXF drills
+            write_planks_step(thick, {p.id: p.flat.meta["bolts"] for p in fit},
+                              od.path("planks.step"), depth=2.0 * gs.thickness + 1.0,
+                              schema=job.outputs.step_schema, surfaces=strips)
         for ext in ("obj", "stl", "ply", "glb"):
             if ext in fmts:
                 from fabkit.exporters.meshes import write_mesh
@@ -157,7 +166,8 @@ def run_gridshell(job: Any, od: Any, stage: Any) -> tuple[dict[str, Any], list[A
     summary = {"surface": surface.name, "units": "mm", "model_units": job.units,
                "mm_per_model_unit": scale, "faces": surface.n_faces,
                "spacing": gs.spacing, "spacing_model": gs.spacing / scale,
-               "angle_deg": gs.angle_deg, "width": gs.width, "thickness": gs.thickness,
+               "angle_deg": None if gs.points is not None else gs.angle_deg,
+               "width": gs.width, "thickness": gs.thickness,
                "material": material.name, "planks": len(parts),
                "planks_a": m["planks"]["A"], "planks_b": m["planks"]["B"],
                "crossings": len(net.crossings),
@@ -165,6 +175,8 @@ def run_gridshell(job: Any, od: Any, stage: Any) -> tuple[dict[str, Any], list[A
                "shared_holes": sum(len(p.flat.meta["shared_holes"]) for p in fit),
                "neighbour_min_rel": m["neighbour_min_rel"],
                "neighbour_max_rel": m["neighbour_max_rel"],
+               "grid_coverage": m["grid_coverage"], "corner_coverage": m["corner_coverage"],
+               "corners": m["n_corners"], "corners_covered": m["corners_covered"],
                "straightness_max_mm_per_m": 1000.0 * max(p.straightness for p in parts),
                "utilisation_max": max(max(p.check.utilisation.values()) for p in parts),
                "left_out": len(left_out), "spliced": len(splices), "sheets": len(sheets),
