@@ -672,8 +672,23 @@ def layout(panels: list[FlatPanel], sheet: tuple[float, float] = (2440.0, 1220.0
         effort = 4 if len(parts) <= 300 else 1
     if int(effort) != effort or effort < 1:
         raise InvalidInput(f"effort must be a positive integer, got {effort!r}")
-    groups = _pack_rect(outlines, usable, margin, spacing, rotate, int(effort))
-    if nesting == "shape" or (nesting == "auto" and len(parts) <= shape_max_parts and
+    groups = _nest(outlines, usable, margin, spacing, rotate, int(effort), nesting,
+                   shape_max_parts, shape_below, time_limit, seed)
+    if fill and len(groups) > 1:
+        groups = _fewer_sheets(groups, outlines, (sw, sh), usable, margin, spacing, rotate,
+                               time_limit, seed, fill_max_parts, fill_max_sheets)
+    # fullest sheets first, so that the left-over space is on the last sheet
+    groups = sorted(groups, key=lambda g: -sum(Polygon(outlines[i]).area for i, _ in g))
+    return [Sheet(sw, sh, [_moved(parts[i], m @ turns[i][0], b) for i, m in g], index=b,
+                  units=units, margin=margin) for b, g in enumerate(groups)]
+
+def _nest(outlines: list[Any], usable: tuple[float, float], margin: float, spacing: float,
+          rotate: bool, effort: int, nesting: str, shape_max_parts: int, shape_below: float,
+          time_limit: float, seed: int) -> Placement:
+    """Rectangle packing, replaced by sparrow's true-shape nesting where asked (or, in
+    ``auto``, where rectangles fill the sheets poorly) and it scores better."""
+    groups = _pack_rect(outlines, usable, margin, spacing, rotate, effort)
+    if nesting == "shape" or (nesting == "auto" and len(outlines) <= shape_max_parts and
                               _rect_fill(outlines) < shape_below):
         try:
             alt = _pack_shape(outlines, usable, margin, spacing, rotate, time_limit, seed)
@@ -687,34 +702,39 @@ def layout(panels: list[FlatPanel], sheet: tuple[float, float] = (2440.0, 1220.0
         if (nesting == "shape" and alt is not groups) or \
                 _score(alt, outlines) < _score(groups, outlines):
             groups = alt
-    if fill and len(groups) > 1:
-        groups = _fill_sheets(groups, outlines, usable, margin, spacing, rotate)
-        # fewer sheets may do by area: nest again from scratch, true shape
-        need = math.ceil(sum(Polygon(o).area for o in outlines) / (usable[0] * usable[1]))
-        # bounded before it starts: sparrow takes up to 2 s a sheet
-        if len(groups) > need and len(parts) <= fill_max_parts and \
-                len(groups) <= fill_max_sheets:
-            redo: Placement | None
-            try:       # sparrow's true-shape nesting, sheet after sheet (checked inside)
-                redo = _pack_shape(outlines, usable, margin, spacing, rotate,
-                                   min(time_limit, 2.0), seed)
-                redo = _fill_sheets(redo, outlines, usable, margin, spacing, rotate)
-            except ImportError:
-                redo = _first_fit(outlines, usable, margin, spacing, rotate)
-            except (GeometryError, RuntimeError, ValueError):
-                redo = None
-            if redo is not None and _score(redo, outlines) < _score(groups, outlines):
-                try:
-                    verify_layout([Sheet(sw, sh, [FlatPanel(_tf(outlines[i], m), id=str(i))
-                                                  for i, m in g], margin=margin)
-                                   for g in redo], spacing=spacing * 0.999)
-                    groups = redo
-                except GeometryError:
-                    pass
-    # fullest sheets first, so that the left-over space is on the last sheet
-    groups = sorted(groups, key=lambda g: -sum(Polygon(outlines[i]).area for i, _ in g))
-    return [Sheet(sw, sh, [_moved(parts[i], m @ turns[i][0], b) for i, m in g], index=b,
-                  units=units, margin=margin) for b, g in enumerate(groups)]
+    return groups
+
+
+def _fewer_sheets(groups: Placement, outlines: list[Any], sheet: tuple[float, float],
+                  usable: tuple[float, float], margin: float, spacing: float, rotate: bool,
+                  time_limit: float, seed: int, fill_max_parts: int, fill_max_sheets: int
+                  ) -> Placement:
+    """Fill the sheets before opening new ones; where more sheets are used than the
+    area needs, nest again from scratch (true shape, bounded) and keep it if better."""
+    groups = _fill_sheets(groups, outlines, usable, margin, spacing, rotate)
+    need = math.ceil(sum(Polygon(o).area for o in outlines) / (usable[0] * usable[1]))
+    # bounded before it starts: sparrow takes up to 2 s a sheet
+    if not (len(groups) > need and len(outlines) <= fill_max_parts
+            and len(groups) <= fill_max_sheets):
+        return groups
+    redo: Placement | None
+    try:       # sparrow's true-shape nesting, sheet after sheet (checked inside)
+        redo = _pack_shape(outlines, usable, margin, spacing, rotate, min(time_limit, 2.0), seed)
+        redo = _fill_sheets(redo, outlines, usable, margin, spacing, rotate)
+    except ImportError:
+        redo = _first_fit(outlines, usable, margin, spacing, rotate)
+    except (GeometryError, RuntimeError, ValueError):
+        redo = None
+    if redo is None or not _score(redo, outlines) < _score(groups, outlines):
+        return groups
+    sw, sh = sheet
+    try:
+        verify_layout([Sheet(sw, sh, [FlatPanel(_tf(outlines[i], m), id=str(i)) for i, m in g],
+                             margin=margin) for g in redo], spacing=spacing * 0.999)
+    except GeometryError:
+        return groups
+    return redo
+
 
 
 def _turns(rotate: bool) -> list[float]:
