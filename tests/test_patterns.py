@@ -368,3 +368,29 @@ def test_split_level_sets_are_all_followed():
     assert p.metrics["coverage"] > 0.85
     for st in p.metrics["strips"]:  # strips only between curves that face each other
         assert st["width_mean"] == pytest.approx(120.0, rel=0.07)
+
+
+def test_whole_surface_and_band_distances_agree_where_the_evolution_reads_them():
+    """The evolution solves on the whole surface (one factorisation reused) where that
+    is cheaper than a band per curve; below the band radius both domains must give the
+    same signed distance, up to the heat method's boundary effect at the band's rim."""
+    from fabkit.geometry.distance import DistanceSolver
+    from fabkit.patterns.pattern import _distance_domain
+
+    s = surfaces.roof(resolution=60)  # 5,192 faces, h ≈ 81 mm
+    w, h = 100.0, s.mean_edge_length
+    band = 1.6 * w + 6.0 * h
+    src = default_source(s)
+    solver = DistanceSolver(s)
+    fb = solver.from_curve(src, band=band)
+    assert fb.meta["band_faces"] < s.n_faces  # the band is a real sub-mesh here
+    fw = solver.from_curve(src)
+    read = np.isfinite(fb.values) & (np.abs(fb.values) <= 1.2 * w)  # |d| ≤ w(1 + τ) and more
+    assert read.sum() > 100
+    # measured 0.0013 h (0.11 mm); 0.02 h leaves 15x for other meshes and solvers
+    assert np.abs(fb.values - fw.values)[read].max() < 0.02 * h
+    # the cost model: one curve never pays a whole factorisation for a band's share;
+    # many curves whose bands hold most of the surface do
+    assert _distance_domain(s, src.length, 0.99 * float(s.area) / src.length, band) == band
+    assert _distance_domain(s, src.length, 0.02 * float(s.area) / src.length,
+                            0.4 * float(s.area) / src.length) is None

@@ -900,6 +900,34 @@ def _close(c: SurfaceCurve, width: float) -> SurfaceCurve:
                         c.normals[keep], False, np.append(bp, i1 - i0), m)
 
 
+#: cost of one back-substitution of the whole surface's signed heat solve, as a share
+#: of its factorisation (measured on the 34k-face roof: 0.048 s against 1.13 s of CPU)
+_SOLVE_SHARE = 0.04
+#: factorisation time grows as (faces)^_FACTOR_EXP (measured: a 8,154-face band 0.105 s,
+#: the whole 34,126-face roof 1.13 s, exponent log(10.7)/log(4.19) = 1.66)
+_FACTOR_EXP = 1.6
+
+
+def _distance_domain(surface: Surface, source_length: float, width: float, band: float
+                     ) -> float | None:
+    """The band radius to solve each curve's distance on, or None for the whole surface.
+
+    A band solve factorises its own sub-mesh for every curve; the whole surface is
+    factorised once (the solver is cached with the surface) and every further curve
+    costs a back-substitution. With n ≈ area / (width · source length) curves and a
+    band holding a share a ≈ 2 · band · source length / area of the faces, the whole
+    surface is cheaper when n · (a^e + s · a) > 1 + n · s (e = ``_FACTOR_EXP``,
+    s = ``_SOLVE_SHARE``, in units of one whole factorisation). Both domains give the
+    same distances below the band radius up to the heat method's boundary effect
+    (tests/test_patterns.py checks it).
+    """
+    area = float(surface.area)
+    n = area / max(width * source_length, 1e-300)
+    a = min(1.0, 2.0 * band * source_length / max(area, 1e-300))
+    s, e = _SOLVE_SHARE, _FACTOR_EXP
+    return None if n * (a ** e + s * a) > 1.0 + n * s else band
+
+
 def evolve(surface: Surface, *, width: float, tolerance: float = 0.07,
            source: SurfaceCurve | ArrayLike | None = None, sides: str = "both",
            max_curves: int = 500, max_pieces: int = 200, maxfev: int = 40,
@@ -973,9 +1001,12 @@ def evolve(surface: Surface, *, width: float, tolerance: float = 0.07,
     min_len = w if min_level_length is None else check_positive(min_level_length,
                                                                 "min_level_length")
     solver = DistanceSolver.for_surface(surface)
-    # distances are needed up to ~w(1 + tolerance) from each curve: solve on a band
+    # distances are needed up to ~w(1 + tolerance) from each curve: a band around it
+    # holds them; solve there, or on the whole surface when one factorisation of it
+    # reused for every curve is cheaper than one per band (_distance_domain)
     band = 1.6 * w + 6.0 * surface.mean_edge_length
-    f_src = solver.from_curve(src, band=band)
+    domain = _distance_domain(surface, src.length, w, band)
+    f_src = solver.from_curve(src, band=domain)
     vmax, vmin = float(np.nanmax(f_src.values)), float(np.nanmin(f_src.values))
     if w >= max(vmax, -vmin):
         raise InvalidInput(
@@ -1016,7 +1047,7 @@ def evolve(surface: Surface, *, width: float, tolerance: float = 0.07,
             rows[sgn].append(row)
             n_curves += len(row)
             try:
-                prev_field = solver.from_curves(row, band=band)
+                prev_field = solver.from_curves(row, band=domain)
             except (GeometryError, ValueError, RuntimeError) as exc:
                 # the distance solve of this row failed (e.g. a factorisation on a sliver
                 # band): this side ends here, the rest is bare (see evolve_covering)
@@ -1038,7 +1069,8 @@ def evolve(surface: Surface, *, width: float, tolerance: float = 0.07,
     metrics["n_breakpoint_paths"] = len(paths)
     metrics["n_rows"] = len(groups)
     params = {"method": "evolution", "width": w, "tolerance": tau, "sides": sides,
-              "band": band, "source_index": sum(len(r) for r in rows[-1]),
+              "band": band, "distance_domain": "band" if domain else "surface",
+              "source_index": sum(len(r) for r in rows[-1]),
               "max_pieces": max_pieces, "maxfev": maxfev, "min_level_length": min_len,
               "rows": groups,
               "stopped": {("left" if k > 0 else "right"): v for k, v in stopped.items()}}
