@@ -28,6 +28,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _common import bytecode_note  # benchmarks/ is on sys.path when a script runs
+
 ROOT = Path(__file__).resolve().parent.parent
 MESHES = ROOT / "tests" / "data" / "meshes"
 
@@ -110,16 +112,6 @@ def run(name: str, argv: list[str], out: Path, top: int) -> None:
     print("  functions by own time (any library):")
     for tt, k in own[:top]:
         print(f"    {tt:8.2f} s {100 * tt / total:5.1f}%  {label(k)}")
-
-
-def bytecode_note() -> str:
-    """Python writes no .pyc files here when PYTHONDONTWRITEBYTECODE is set: every
-    process then compiles every module it imports from source, which the figures
-    include."""
-    import sys
-    return ("note: PYTHONDONTWRITEBYTECODE is set, so each process compiles every module "
-            "it imports from source (no .pyc); start-up figures include that"
-            if sys.flags.dont_write_bytecode else "")
 
 
 def main() -> None:

@@ -23,6 +23,8 @@ import sys
 import time
 from pathlib import Path
 
+from _common import bytecode_note  # benchmarks/ is on sys.path when a script runs
+
 ROOT = Path(__file__).resolve().parent.parent
 HEAVY = ("OCP", "build123d", "cadquery", "matplotlib", "numba", "trimesh", "pydantic", "rich")
 
@@ -54,16 +56,6 @@ def loaded(args: list[str], env: dict[str, str]) -> list[str]:
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
                          check=True)
     return [m for m in out.stdout.strip().split(",") if m]
-
-
-def bytecode_note() -> str:
-    """Python writes no .pyc files here when PYTHONDONTWRITEBYTECODE is set: every
-    process then compiles every module it imports from source, which the figures
-    include."""
-    import sys
-    return ("note: PYTHONDONTWRITEBYTECODE is set, so each process compiles every module "
-            "it imports from source (no .pyc); start-up figures include that"
-            if sys.flags.dont_write_bytecode else "")
 
 
 def main() -> None:
