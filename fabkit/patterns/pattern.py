@@ -550,6 +550,10 @@ class _Fitter:
         self.budget = budget
         self.maxfev = maxfev
         self.n_traces = 0
+        #: the field's values at each face's corners, (m, 3): a sample's value is their
+        #: barycentric mean (DistanceField.at without its index checks: the tracer's
+        #: faces are valid)
+        self._fv = np.ascontiguousarray(field.values[surface.faces])
         #: weight of the least-squares term against the reward τ² per unit in-band
         #: length; below 1 the fit favours reach (the in-band length) over closeness
         self.eps = 1.0
@@ -558,11 +562,13 @@ class _Fitter:
     def _in_band(self, curve: SurfaceCurve) -> tuple[int, float, float]:
         """Index of the last sample before |d - c| first exceeds tau·w, the objective
         ∫ (r² − τ²) ds over that prefix (r = (d − c)/w), and its length."""
-        r = (self.f.at_curve(curve) - self.c) / self.w
+        r = (np.einsum("ij,ij->i", curve.barycentric, self._fv[curve.faces]) - self.c) \
+            / self.w
         out = ~(np.abs(r) <= self.tau)  # NaN (outside the solved band) is out
         out[0] = False
-        last = int(np.argmax(out)) - 1 if out.any() else len(r) - 1
-        ds = np.linalg.norm(np.diff(curve.points[:last + 1], axis=0), axis=1)
+        last = int(out.argmax()) - 1 if out.any() else len(r) - 1
+        dp = np.diff(curve.points[:last + 1], axis=0)
+        ds = np.sqrt(np.einsum("ij,ij->i", dp, dp))
         rr = self.eps * r[:last + 1] ** 2 - self.tau ** 2
         val = float(np.sum(0.5 * (rr[1:] + rr[:-1]) * ds)) if last > 0 else 0.0
         return last, val, float(ds.sum())
