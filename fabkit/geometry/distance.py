@@ -381,37 +381,156 @@ class DistanceSolver:
         if closed and not (f[0] == f[-1] and np.allclose(w[0], w[-1], atol=1e-12)):
             f = np.append(f, f[0])
             w = np.vstack([w, w[:1]])
-        pts = [self._classify(int(fi), wi) for fi, wi in zip(f, w)]
-        out: list[tuple[int, list[float]]] = []
-        prev: tuple[str, int, Any] | None = None
-        for k, p in enumerate(pts):
-            if prev is not None and not (self._incident(prev) & self._incident(p)):
-                out.extend(self._walk(f[k - 1], w[k - 1], f[k], w[k], prev, p))
-            out.append(self._gc_point(p))
-            prev = p
+        kind, el, b = self._classify_all(f, w)
+        # consecutive samples that share no face are joined by a walk across the mesh
+        gap = np.nonzero(~self._share_face(kind[:-1], el[:-1], kind[1:], el[1:]))[0] + 1
+        gel, gnb, gb = self._gc_points(kind, el, b)
+        if gap.size:
+            pieces: list[list[tuple[int, list[float]]]] = []
+            lo = 0
+            for k in gap.tolist():
+                pieces.append(self._as_list(gel[lo:k], gnb[lo:k], gb[lo:k]))
+                pieces.append(self._walk(f[k - 1], w[k - 1], f[k], w[k],
+                                         self._tuple(kind, el, b, k - 1),
+                                         self._tuple(kind, el, b, k)))
+                lo = k
+            pieces.append(self._as_list(gel[lo:], gnb[lo:], gb[lo:]))
+            flat = [q for piece in pieces for q in piece]
+            gel = np.array([q[0] for q in flat], dtype=np.int64)
+            gnb = np.array([len(q[1]) for q in flat], dtype=np.int64)
+            gb = np.zeros((len(flat), 3))
+            for i, q in enumerate(flat):
+                gb[i, :len(q[1])] = q[1]
         # edge points at an edge end are vertices; drop repeats (zero-length segments
         # make the signed heat solve singular)
         _, gc_edges = self._gc_edges()
         V = self._V
-        canon: list[tuple[int, list[float]]] = []
-        xyz: list[NDArray[np.float64]] = []
-        for el, b in out:
-            if len(b) == 1 and (b[0] < 1e-12 or b[0] > 1.0 - 1e-12):
-                el, b = int(gc_edges[el, 0 if b[0] < 0.5 else 1]), []
-            if len(b) == 0:
-                x = V[el]
-            elif len(b) == 1:
-                x = (1.0 - b[0]) * V[gc_edges[el, 0]] + b[0] * V[gc_edges[el, 1]]
-            else:
-                x = np.asarray(b) @ V[self._F[el]]
-            if xyz and np.linalg.norm(x - xyz[-1]) <= 1e-12 * self.surface.diagonal:
+        t = gb[:, 0]
+        end = (gnb == 1) & ((t < 1e-12) | (t > 1.0 - 1e-12))
+        gel = np.where(end, gc_edges[np.where(end, gel, 0), np.where(t < 0.5, 0, 1)], gel)
+        gnb = np.where(end, 0, gnb)
+        xyz = np.empty((len(gel), 3))
+        for n_b in (0, 1, 3):
+            m = gnb == n_b
+            if not m.any():
                 continue
-            canon.append((el, b))
-            xyz.append(x)
+            if n_b == 0:
+                xyz[m] = V[gel[m]]
+            elif n_b == 1:
+                e, tt = gc_edges[gel[m]], gb[m, :1]
+                xyz[m] = (1.0 - tt) * V[e[:, 0]] + tt * V[e[:, 1]]
+            else:
+                xyz[m] = np.einsum("ij,ijk->ik", gb[m], V[self._F[gel[m]]])
+        keep = self._keep_distinct(xyz, 1e-12 * self.surface.diagonal)
+        canon = self._as_list(gel[keep], gnb[keep], gb[keep])
         if len(canon) < 2:
             raise InvalidInput("the source curve has zero length; give at least two "
                                "distinct points")
         return self._drop_touches(canon)
+
+    def _classify_all(self, f: NDArray[np.int64], w: NDArray[np.float64]
+                      ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
+        """:meth:`_classify` of every sample: kind (0 vertex, 1 edge, 2 face), element
+        (vertex, our half-edge, face) and (k, 3) data (the edge parameter in column 0,
+        or the barycentrics)."""
+        small = w < _BARY_EPS
+        ns = small.sum(axis=1)
+        kind = np.where(ns >= 2, 0, np.where(ns == 1, 1, 2))
+        el = f.copy()
+        b = w.copy()
+        r = np.arange(len(f))
+        v = kind == 0
+        el[v] = self._F[f[v], np.argmax(w[v], axis=1)]
+        e = kind == 1
+        j = np.argmax(small[e], axis=1)
+        k = (j + 1) % 3  # edge k joins corners k, k+1 (opposite corner j)
+        we = w[e]
+        re = r[: int(e.sum())]
+        b[e, 0] = we[re, (k + 1) % 3] / (we[re, k] + we[re, (k + 1) % 3])
+        el[e] = 3 * f[e] + k
+        return kind, el, b
+
+    def _tuple(self, kind: NDArray[np.int64], el: NDArray[np.int64], b: NDArray[np.float64],
+               i: int) -> tuple[str, int, Any]:
+        """Sample ``i`` of :meth:`_classify_all` as :meth:`_classify` gives it."""
+        kd = int(kind[i])
+        if kd == 0:
+            return ("v", int(el[i]), None)
+        if kd == 1:
+            return ("e", int(el[i]), float(b[i, 0]))
+        return ("f", int(el[i]), b[i])
+
+    def _incident_faces(self, kind: NDArray[np.int64], el: NDArray[np.int64]
+                        ) -> NDArray[np.int64]:
+        """Faces incident to each sample, (k, m) padded with -1 (cf. :meth:`_incident`)."""
+        ptr, fac = self._vertex_faces()
+        n = len(kind)
+        v = kind == 0
+        val = ptr[el[v] + 1] - ptr[el[v]]
+        m = max(2, int(val.max()) if val.size else 1)
+        out = np.full((n, m), -1, dtype=np.int64)
+        f_ = kind == 2
+        out[f_, 0] = el[f_]
+        e = kind == 1
+        out[e, :2] = self.surface.edge_faces[self.surface.halfedge_edge[el[e]]]
+        if v.any():
+            rows = np.repeat(np.nonzero(v)[0], val)
+            start = np.repeat(ptr[el[v]], val)
+            col = np.arange(len(rows)) - np.repeat(np.cumsum(val) - val, val)
+            out[rows, col] = fac[start + col]
+        return out
+
+    def _share_face(self, ka: NDArray[np.int64], ea: NDArray[np.int64],
+                    kb: NDArray[np.int64], eb: NDArray[np.int64]) -> NDArray[np.bool_]:
+        """Whether samples a and b (pairwise) have a face in common."""
+        if len(ka) == 0:
+            return np.zeros(0, bool)
+        ia = self._incident_faces(ka, ea)
+        ib = self._incident_faces(kb, eb)
+        hit = (ia[:, :, None] == ib[:, None, :]) & (ia[:, :, None] >= 0)
+        return hit.any(axis=(1, 2))
+
+    def _gc_points(self, kind: NDArray[np.int64], el: NDArray[np.int64],
+                   b: NDArray[np.float64]
+                   ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
+        """:meth:`_gc_point` of every sample: geometry-central element, number of
+        barycentric values (0 vertex, 1 edge, 3 face) and (k, 3) values."""
+        he_gc, gc_edges = self._gc_edges()
+        gel = el.copy()
+        gb = b.copy()
+        nb = np.where(kind == 0, 0, np.where(kind == 1, 1, 3))
+        e = kind == 1
+        if e.any():
+            he = el[e]
+            ge = he_gc[he]
+            tail = self.surface.halfedges[he, 0]
+            gb[e, 0] = np.where(tail == gc_edges[ge, 0], b[e, 0], 1.0 - b[e, 0])
+            gel[e] = ge
+        return gel, nb, gb
+
+    @staticmethod
+    def _as_list(gel: NDArray[np.int64], nb: NDArray[np.int64], gb: NDArray[np.float64]
+                 ) -> list[tuple[int, list[float]]]:
+        rows = gb.tolist()
+        return [(e, r[:n]) for e, n, r in zip(gel.tolist(), nb.tolist(), rows)]
+
+    @staticmethod
+    def _keep_distinct(xyz: NDArray[np.float64], eps: float) -> NDArray[np.bool_]:
+        """Points farther than ``eps`` from the last kept one (the first is kept)."""
+        n = len(xyz)
+        keep = np.ones(n, bool)
+        if n < 2:
+            return keep
+        step = np.sqrt(((xyz[1:] - xyz[:-1]) ** 2).sum(axis=1))
+        keep[1:] = step > eps
+        # after a dropped point, compare with the last kept one instead
+        last = 0
+        for i in range(1, n):
+            if not keep[i - 1] or not keep[i]:
+                keep[i] = bool(np.sqrt(((xyz[i] - xyz[last]) ** 2).sum()) > eps)
+            if keep[i]:
+                last = i
+        return keep
 
     def _gc_incident(self, p: tuple[int, list[float]]) -> set[int]:
         el, b = p

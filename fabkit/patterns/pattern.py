@@ -624,11 +624,14 @@ class _Fitter:
         n_arc = normal.arc_length - normal.arc_length[normal.meta["start_index"]]
         if n_arc[-1] <= n_arc[0]:
             n_arc = n_arc + np.linspace(0.0, 1e-12, len(n_arc))
+        # both ends of every segment of the normal in the segment's face, once: each
+        # objective evaluation only interpolates them
+        ends = _segment_barycentrics(s, normal)
 
         def rays(params: NDArray[np.float64]) -> tuple[list[SurfaceCurve], Any]:
             delta = np.clip(params[:, 0] * self.w, n_arc[0], n_arc[-1])
             theta = params[:, 1]
-            loc = _points_along(s, normal, n_arc, delta)
+            loc = _points_along(s, normal, n_arc, delta, ends)
             nn = s.normal_at(loc.faces, loc.barycentric)
             tt = t0 - np.einsum("ij,ij->i", np.broadcast_to(t0, nn.shape), nn)[:, None] * nn
             d = self._rotate(_unit(tt), nn, theta)
@@ -723,18 +726,33 @@ class _Fitter:
         return self._cut(best)
 
 
+def _segment_barycentrics(surface: Surface, curve: SurfaceCurve
+                          ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Barycentrics of both ends of each segment ``i, i + 1`` of ``curve`` in the
+    segment's face ``faces[i]``: two (k − 1, 3) arrays."""
+    f = curve.faces[:-1]
+    return (surface.barycentric(f, curve.points[:-1]),
+            surface.barycentric(f, curve.points[1:]))
+
+
 def _points_along(surface: Surface, curve: SurfaceCurve, arc: NDArray[np.float64],
-                  at: NDArray[np.float64]) -> Any:
+                  at: NDArray[np.float64],
+                  ends: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
+                  ) -> Any:
     """Surface points at arc-length positions ``at`` along ``curve`` (``arc`` its arc
     length per sample), as a Location; exact on the mesh: a point between samples i and
-    i + 1 lies in ``faces[i]`` (the tracer's convention)."""
+    i + 1 lies in ``faces[i]`` (the tracer's convention). ``ends`` are the segments'
+    end barycentrics (:func:`_segment_barycentrics`) when known."""
     from fabkit.geometry.curves import Location
     i = np.clip(np.searchsorted(arc, at, side="right") - 1, 0, len(arc) - 2)
     seg = np.maximum(arc[i + 1] - arc[i], 1e-300)
     t = np.clip((at - arc[i]) / seg, 0.0, 1.0)
     f = curve.faces[i]
-    b0 = surface.barycentric(f, curve.points[i])
-    b1 = surface.barycentric(f, curve.points[i + 1])
+    if ends is None:
+        b0 = surface.barycentric(f, curve.points[i])
+        b1 = surface.barycentric(f, curve.points[i + 1])
+    else:
+        b0, b1 = ends[0][i], ends[1][i]
     b = np.clip((1 - t)[:, None] * b0 + t[:, None] * b1, 0.0, None)
     b /= b.sum(1, keepdims=True)
     return Location(f, b, surface.point_at(f, b), np.zeros(len(f)))
