@@ -1,14 +1,25 @@
-"""Benchmark: evolution method (paper 1, §2.2) on the built-in roof at ~100k faces.
+"""Benchmark: evolution method (paper 1, §2.2) on the built-in roof at 34k faces (#26).
 
-Goal: ~30 strips in under 30 s on 2 cores. Prints wall time, peak memory (resident set,
-which includes potpourri3d's C++ allocations) and, as the peer measured in the same run,
-the time potpourri3d itself needs for the signed-heat solves the evolution makes (one per
-curve): the ratio says how much the fitting (tracing, optimisation, isolines, metrics)
-costs on top of the unavoidable distance solves.
+The case of issue #26: ``fabkit.patterns.evolve`` on ``roof(resolution=152)`` (34,126
+faces), width 100 mm, tolerance 0.07 (goal: under 8 s). Measured in the same run:
+
+- today's code through the public API (best of ``--repeat``; numba compiled before);
+- the previous code (the fabkit package of git revision ``--baseline``, before #26's
+  second wave: a band sub-mesh factorised for every curve, per-sample loops) in a
+  fresh interpreter, same case; the ratio today / previous;
+- the peer, potpourri3d doing the distance work the evolution does: one
+  ``MeshSignedHeatSolver`` of the whole mesh (its factorisation included) and one
+  signed-heat solve per curve of the result; the ratio says what the fitting
+  (tracing, optimisation, isolines, metrics) costs on top of the distance solves.
+
+Wall time depends on the machine's load (2 shared cores); CPU time is printed beside
+it. Also prints the pattern's quality, so that a faster run can be seen to give the
+same pattern.
 
 Usage::
 
-    python benchmarks/bench_evolution.py [--resolution 260] [--width 100] [--tolerance 0.07]
+    PYTHONPATH=$PWD python benchmarks/bench_evolution.py [--resolution 152] [--width 100]
+        [--tolerance 0.07] [--repeat 2] [--baseline e761706] [--no-baseline]
 """
 
 from __future__ import annotations
@@ -18,6 +29,23 @@ import resource
 import time
 
 import numpy as np
+from _common import run_at_revision  # benchmarks/ is on sys.path when a script runs
+
+BASELINE_REV = "e761706"  # main before this wave's evolution work
+
+_OLD = """
+import json, time, warnings
+warnings.simplefilter("ignore")
+from fabkit import surfaces
+from fabkit.patterns.pattern import evolve
+evolve(surfaces.roof(resolution=30), width=400.0)  # compile numba first, as today's run
+s = surfaces.roof(resolution={res})
+t0, c0 = time.perf_counter(), time.process_time()
+p = evolve(s, width={w}, tolerance={tau})
+print(json.dumps({{"wall": time.perf_counter() - t0, "cpu": time.process_time() - c0,
+                  "curves": len(p.curves), "breakpoints": p.metrics["n_breakpoints"],
+                  "dev": p.metrics["width_deviation_max"]}}))
+"""
 
 
 def _rss_mb() -> float:
@@ -26,9 +54,12 @@ def _rss_mb() -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--resolution", type=int, default=260)
+    ap.add_argument("--resolution", type=int, default=152)
     ap.add_argument("--width", type=float, default=100.0)
     ap.add_argument("--tolerance", type=float, default=0.07)
+    ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--baseline", default=BASELINE_REV, help="git revision of the previous code")
+    ap.add_argument("--no-baseline", action="store_true")
     ap.add_argument("--png", default="", help="also write a preview PNG here")
     args = ap.parse_args()
 
@@ -36,44 +67,63 @@ def main() -> None:
 
     from fabkit import surfaces
     from fabkit.geometry.distance import DistanceSolver
-    from fabkit.patterns.pattern import evolve
+    from fabkit.patterns import evolve
 
+    evolve(surfaces.roof(resolution=30), width=400.0)  # compile numba outside the timing
     s = surfaces.roof(resolution=args.resolution)
-    print(f"surface: {s.n_faces} faces, {s.n_vertices} vertices; width {args.width:g} mm, "
-          f"tolerance {args.tolerance:g}")
+    print(f"surface: roof(resolution={args.resolution}), {s.n_faces} faces, {s.n_vertices} "
+          f"vertices; width {args.width:g} mm, tolerance {args.tolerance:g}")
     rss0 = _rss_mb()
-    t0, c0 = time.perf_counter(), time.process_time()
-    p = evolve(s, width=args.width, tolerance=args.tolerance)
-    t_evolve, c_evolve = time.perf_counter() - t0, time.process_time() - c0
+    best = (np.inf, np.inf)
+    p = None
+    for _ in range(args.repeat):
+        s = surfaces.roof(resolution=args.resolution)  # fresh: no cached solver
+        t0, c0 = time.perf_counter(), time.process_time()
+        p = evolve(s, width=args.width, tolerance=args.tolerance)
+        best = min(best, (time.perf_counter() - t0, time.process_time() - c0))
+    assert p is not None
+    t_evolve, c_evolve = best
     rss1 = _rss_mb()
     m = p.metrics
     nn = np.concatenate([p.nearest_widths(i) for i in range(len(p.curves))])
     nn = nn[np.isfinite(nn)]
     within = float(np.mean(np.abs(nn - args.width) / args.width <= args.tolerance))
-    print(f"evolve: {t_evolve:.2f} s wall, {c_evolve:.2f} s CPU, {len(p.curves)} curves "
-          f"({len(p.curves) - 1} strips), {m['n_breakpoints']} breakpoints, "
-          f"{m['n_breakpoint_paths']} breakpoint paths, "
-          f"{m['n_traces']} geodesic traces")
+    print(f"evolve (today, best of {args.repeat}): {t_evolve:.2f} s wall, {c_evolve:.2f} s "
+          f"CPU; {len(p.curves)} curves, {m['n_breakpoints']} breakpoints, "
+          f"{m['n_breakpoint_paths']} breakpoint paths, {m['n_traces']} geodesic traces, "
+          f"distances on the {p.params['distance_domain']}")
     print(f"quality: {100 * within:.1f}% of samples within ±{100 * args.tolerance:g}% of the "
-          f"width (nearest neighbour), max deviation {100 * m['width_deviation_max']:.1f}%, "
+          f"width (nearest neighbour), max deviation {100 * m['width_deviation_max']:.2f}%, "
           f"coverage {100 * m['coverage']:.1f}%, {m['n_gaps']} gaps")
     print(f"memory: peak RSS {rss1:.0f} MB (before evolve {rss0:.0f} MB)")
 
-    # peer: potpourri3d alone doing the same signed-heat solves (fresh solver: includes
-    # its factorisation, as the evolution's first solve does)
+    if not args.no_baseline:
+        try:
+            old = run_at_revision(args.baseline, _OLD.format(
+                res=args.resolution, w=args.width, tau=args.tolerance))
+            print(f"previous code ({args.baseline}, fresh interpreter): {old['wall']:.2f} s "
+                  f"wall, {old['cpu']:.2f} s CPU; {old['curves']} curves, "
+                  f"{old['breakpoints']} breakpoints, max deviation {100 * old['dev']:.2f}%; "
+                  f"today / previous = {t_evolve / old['wall']:.2f}x wall, "
+                  f"{c_evolve / old['cpu']:.2f}x CPU")
+        except RuntimeError as exc:
+            print(f"previous code: not measured ({exc})")
+
+    # peer: potpourri3d alone doing the signed-heat solves of the whole mesh (a fresh
+    # solver: its factorisation included, as the evolution's first solve pays it)
     solver = DistanceSolver.for_surface(s)
     curves_pts = [solver.surface_points(c.faces, c.barycentric) for c in p.curves]
     V, F = np.array(s.vertices), np.array(s.faces)
     t0, c0 = time.perf_counter(), time.process_time()
     peer = pp3d.MeshSignedHeatSolver(V, F)
     for pts in curves_pts:
-        peer.compute_distance([pts])
+        peer.compute_distance([pts], level_set_constraint="None")
     t_peer, c_peer = time.perf_counter() - t0, time.process_time() - c0
     print(f"peer (potpourri3d signed heat on the whole mesh, {len(curves_pts)} solves): "
           f"{t_peer:.2f} s wall, {c_peer:.2f} s CPU; evolve / peer = {t_evolve / t_peer:.2f}x "
           f"wall, {c_evolve / c_peer:.2f}x CPU")
-    print(f"goal < 30 s wall: {'met' if t_evolve < 30 else 'NOT met'} "
-          f"(CPU {c_evolve:.1f} s; wall time depends on the machine's load)")
+    print(f"goal < 8 s wall: {'met' if t_evolve < 8 else 'NOT met'} (CPU {c_evolve:.1f} s; "
+          "wall time depends on the machine's load)")
     if args.png:
         from fabkit.exporters.pattern_preview import preview
         preview(p, s, args.png)
