@@ -59,10 +59,17 @@ def _spaced(u: NDArray[np.float64], rel: float = 0.05) -> NDArray[np.bool_]:
     h = rel * float(np.median(pos))
     if np.all(steps >= h):  # every sample is kept by the scan below
         return np.ones(len(u), bool)
-    keep = np.zeros(len(u), bool)
+    # the scan keeps a sample when it lies h past the last kept one; a step of h or
+    # more from its predecessor always does (the last kept one is no later than the
+    # predecessor, and rounded subtraction is monotone), so only the samples after a
+    # shorter step are scanned
+    keep = np.empty(len(u), bool)
     keep[0] = True
+    keep[1:] = steps >= h
     last = u[0]
-    for i in range(1, len(u)):
+    for i in (np.flatnonzero(~keep[1:]) + 1).tolist():
+        if keep[i - 1]:
+            last = u[i - 1]
         if u[i] - last >= h:
             keep[i] = True
             last = u[i]
