@@ -14,6 +14,9 @@ other work, load average about 8 then: wall times were several times an idle
 machine's); it is printed beside today's figure, not re-run. CPU time of the process
 is printed beside wall time, since it depends less on the load.
 
+The code of git revision PREVIOUS_REV (before this wave) is re-run in a fresh interpreter
+in the same run and its ratio printed; CPU time of each part of evaluate is printed too.
+
 Run: ``PYTHONPATH=$PWD /work/venv/bin/python benchmarks/bench_seams.py [--repeat 3]``
 """
 
@@ -32,6 +35,24 @@ from fabkit.strips import strip as ST
 
 BASELINE_S = 199.9
 BASELINE_DATE = "2026-12-17"
+PREVIOUS_REV = "e761706"  # main before #26's second wave, re-run in the same run
+
+_PREVIOUS = """
+import json, sys, time
+sys.path.insert(0, {bench!r})
+from bench_seams import panels
+from fabkit import strips as S
+surf, ss, gap = panels({res}, {n})
+surf.locate(ss[0].center[:2])
+best = (1e300, 1e300)
+for _ in range({repeat}):
+    for s in ss:
+        s.__dict__.pop("_ruled_cache", None)
+    t0, c0 = time.perf_counter(), time.process_time()
+    S.evaluate(ss, surf)
+    best = min(best, (time.perf_counter() - t0, time.process_time() - c0))
+print(json.dumps({{"wall": best[0], "cpu": best[1]}}))
+"""
 
 
 def panels(resolution: int, n: int) -> tuple:
@@ -99,6 +120,8 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--naive-pairs", type=int, default=40,
                     help="seams timed with the naive scan (it is slow; ratio per seam)")
+    ap.add_argument("--previous", default=PREVIOUS_REV,
+                    help="git revision of the previous code to time beside ('' to skip)")
     args = ap.parse_args()
     surf, ss, gap = panels(args.resolution, args.panels)
     pairs = ST._neighbour_pairs(ss)
@@ -124,9 +147,45 @@ def main() -> None:
     print(f"evaluate (public): best {t_eval:.3f} s wall, {c_eval:.3f} s CPU   [goal < 2 s]  "
           f"baseline (main, measured {BASELINE_DATE}) {BASELINE_S:.1f} s  ratio "
           f"{t_eval / BASELINE_S:.3f}x")
+    if args.previous:
+        from pathlib import Path
+
+        from _common import run_at_revision
+        try:
+            old = run_at_revision(args.previous, _PREVIOUS.format(
+                bench=str(Path(__file__).resolve().parent), res=args.resolution,
+                n=args.panels, repeat=args.repeat))
+            print(f"  previous code ({args.previous}, fresh interpreter): best "
+                  f"{old['wall']:.3f} s wall, {old['cpu']:.3f} s CPU; today / previous = "
+                  f"{t_eval / old['wall']:.2f}x wall, {c_eval / old['cpu']:.2f}x CPU")
+        except RuntimeError as exc:
+            print(f"  previous code: not measured ({exc})")
     print(f"  seams alone: {t_seams:.3f} s wall, {c_seams:.3f} s CPU; naive all-pairs scan "
           f"(timed on {m} seams, scaled to {len(pairs)}): {t_naive:.2f} s; ratio "
           f"fabkit/naive {t_seams / t_naive:.3f}x")
+    # where evaluate's time goes (CPU of each part, as evaluate runs them)
+    for s in ss:
+        s.__dict__.pop("_ruled_cache", None)
+    c0 = time.process_time()
+    for s in ss:
+        s.gaussian_extreme()
+        s.gaussian_curvature()
+    c1 = time.process_time()
+    trees: dict = {}
+    edges = [(ST._facing_edge(a, b, trees)[0], ST._facing_edge(b, a, trees)[0])
+             for a, b in pairs]
+    c2 = time.process_time()
+    allE = np.concatenate([e[0] for e in edges])
+    loc = surf.locate(allE)
+    N = np.asarray(surf.normal_at(loc.faces, loc.barycentric))
+    c3 = time.process_time()
+    normals = np.split(N, np.cumsum([len(e[0]) for e in edges])[:-1])
+    for (a, b), e, n in zip(pairs, edges, normals):
+        ST._seam(a, b, surf, trees, e, n)
+    c4 = time.process_time()
+    print(f"  parts (CPU): panel curvature {c1 - c0:.2f} s, facing edges {c2 - c1:.2f} s, "
+          f"surface normals at {len(allE)} edge points (locate) {c3 - c2:.2f} s, "
+          f"crossings and integrals {c4 - c3:.2f} s")
     print(f"  {len(ev.seams)} seams with coverage > 0; max gap {ev.max_gap:.3g}, max overlap "
           f"{ev.max_overlap:.3g} {surf.units}; largest difference from the naive scan "
           f"{err:.2e}")
