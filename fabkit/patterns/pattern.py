@@ -537,6 +537,16 @@ def parallel_transport(surface: Surface, *, width: float,
 
 
 # ============================================================================ §2.2 evolution
+def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Row-wise cross product of (k, 3) arrays: np.cross's arithmetic (same values)
+    without its axis handling, which dominates for the few rows of one fit step."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
 class _Fitter:
     """Fits (piecewise) geodesics to the level set d = c of a signed distance field."""
 
@@ -581,12 +591,12 @@ class _Fitter:
         g = self.f.gradient_at(faces)
         g = g - np.einsum("ij,ij->i", g, n)[:, None] * n
         g = _unit(g)
-        t = np.cross(g, n)  # left of t is n × t = g: larger values on the left
+        t = _cross(g, n)  # left of t is n × t = g: larger values on the left
         return sign * _unit(t), g
 
     def _rotate(self, t: NDArray[np.float64], n: NDArray[np.float64],
                 theta: NDArray[np.float64]) -> NDArray[np.float64]:
-        b = np.cross(n, t)
+        b = _cross(n, t)
         return np.cos(theta)[:, None] * t + np.sin(theta)[:, None] * b
 
     def _trace(self, starts: Any, dirs: NDArray[np.float64], length: float
