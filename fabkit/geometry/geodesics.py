@@ -129,6 +129,9 @@ class GeodesicFrames:
         self.P = P.reshape(-1, 2)
         self.U = U.reshape(-1, 2)
         self.L = L.reshape(-1)
+        #: mean and shortest half-edge length, once (every trace sizes its walk by them)
+        self.L_mean = float(np.mean(self.L)) if len(self.L) else 0.0
+        self.L_min = float(np.min(self.L)) if len(self.L) else 1.0
         self.step = np.ascontiguousarray(np.concatenate([Nout[:, :, 0], Nout[:, :, 1], C], 1))
         twin = np.asarray(surface.halfedge_twin, dtype=np.int64)
         self.twin = twin
@@ -544,7 +547,7 @@ def trace_geodesics(surface: Surface, starts: ArrayLike | Location, directions: 
         raise InvalidInput(f"lengths must be > 0 {surface.units}, got {lens[bad[0]]!r} "
                            f"(geodesics {format_ids(bad.tolist())})", ids=bad.tolist())
     if max_steps is None:
-        shortest = float(np.min(fr.L)) if len(fr.L) else 1.0
+        shortest = fr.L_min
         max_steps = int(min(1e7, 20 + 8 * float(lens.max()) / max(shortest, 1e-300)))
     if engine not in ENGINES:
         raise InvalidInput(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
