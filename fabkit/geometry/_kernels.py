@@ -43,7 +43,7 @@ def run_walk_kernel(kernel: Any, fr: GeodesicFrames, face: NDArray[np.int64],
                    ) -> tuple[tuple[NDArray[Any], ...], NDArray[np.int64], NDArray[np.int64]]:
     """Run :func:`_walk_kernel`, growing the record buffer until the walk fits."""
     n = len(face)
-    est = 8 + 3.0 * lens / max(float(np.mean(fr.L)), 1e-300)
+    est = 8 + 3.0 * lens / max(fr.L_mean, 1e-300)
     cap = int(min(np.minimum(est, max_steps + 2).sum(), n * (max_steps + 2)))
     cap = max(cap, 2 * n)
     while True:
