@@ -1,6 +1,6 @@
 """Benchmark: seam evaluation (gaps, overlaps, steps, coverage) of 316 binormal panels.
 
-316 straightest geodesics across the built-in roof at ``--resolution`` (317: 199,712
+316 straightest geodesics across the built-in roof at ``--resolution`` (317: 149,784
 faces, so each panel edge has several hundred samples), panels as wide as the curve
 spacing, evaluated with :func:`fabkit.strips.evaluate` (the public call) and its seam
 part alone. The seam part is compared with a naive reference written here: every
