@@ -6,7 +6,8 @@ faces), width 100 mm, tolerance 0.07 (goal: under 8 s). Measured in the same run
 - today's code through the public API (best of ``--repeat``; numba compiled before);
 - the previous code (the fabkit package of git revision ``--baseline``, before #26's
   second wave: a band sub-mesh factorised for every curve, per-sample loops) in a
-  fresh interpreter, same case; the ratio today / previous;
+  fresh interpreter, same case, its runs alternating with today's (best of each);
+  the ratio today / previous;
 - the peer, potpourri3d doing the distance work the evolution does: one
   ``MeshSignedHeatSolver`` of the whole mesh (its factorisation included) and one
   signed-heat solve per curve of the result; the ratio says what the fitting
@@ -57,7 +58,7 @@ def main() -> None:
     ap.add_argument("--resolution", type=int, default=152)
     ap.add_argument("--width", type=float, default=100.0)
     ap.add_argument("--tolerance", type=float, default=0.07)
-    ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--baseline", default=BASELINE_REV, help="git revision of the previous code")
     ap.add_argument("--no-baseline", action="store_true")
     ap.add_argument("--png", default="", help="also write a preview PNG here")
@@ -76,11 +77,22 @@ def main() -> None:
     rss0 = _rss_mb()
     best = (np.inf, np.inf)
     p = None
+    old: dict | None = None
+    old_error = ""
+    # today's and the previous code's runs alternate, so that both meet the same load
     for _ in range(args.repeat):
         s = surfaces.roof(resolution=args.resolution)  # fresh: no cached solver
         t0, c0 = time.perf_counter(), time.process_time()
         p = evolve(s, width=args.width, tolerance=args.tolerance)
         best = min(best, (time.perf_counter() - t0, time.process_time() - c0))
+        if not args.no_baseline and not old_error:
+            try:
+                got = run_at_revision(args.baseline, _OLD.format(
+                    res=args.resolution, w=args.width, tau=args.tolerance))
+                if old is None or got["wall"] < old["wall"]:
+                    old = got
+            except RuntimeError as exc:
+                old_error = str(exc)
     assert p is not None
     t_evolve, c_evolve = best
     rss1 = _rss_mb()
@@ -97,17 +109,14 @@ def main() -> None:
           f"coverage {100 * m['coverage']:.1f}%, {m['n_gaps']} gaps")
     print(f"memory: peak RSS {rss1:.0f} MB (before evolve {rss0:.0f} MB)")
 
-    if not args.no_baseline:
-        try:
-            old = run_at_revision(args.baseline, _OLD.format(
-                res=args.resolution, w=args.width, tau=args.tolerance))
-            print(f"previous code ({args.baseline}, fresh interpreter): {old['wall']:.2f} s "
-                  f"wall, {old['cpu']:.2f} s CPU; {old['curves']} curves, "
-                  f"{old['breakpoints']} breakpoints, max deviation {100 * old['dev']:.2f}%; "
-                  f"today / previous = {t_evolve / old['wall']:.2f}x wall, "
-                  f"{c_evolve / old['cpu']:.2f}x CPU")
-        except RuntimeError as exc:
-            print(f"previous code: not measured ({exc})")
+    if old is not None:
+        print(f"previous code ({args.baseline}, fresh interpreter, best of {args.repeat}, "
+              f"alternating with today's runs): {old['wall']:.2f} s wall, {old['cpu']:.2f} s "
+              f"CPU; {old['curves']} curves, {old['breakpoints']} breakpoints, max deviation "
+              f"{100 * old['dev']:.2f}%; today / previous = {t_evolve / old['wall']:.2f}x wall, "
+              f"{c_evolve / old['cpu']:.2f}x CPU")
+    elif old_error:
+        print(f"previous code: not measured ({old_error})")
 
     # peer: potpourri3d alone doing the signed-heat solves of the whole mesh (a fresh
     # solver: its factorisation included, as the evolution's first solve pays it)
