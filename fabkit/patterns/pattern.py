@@ -537,6 +537,16 @@ def parallel_transport(surface: Surface, *, width: float,
 
 
 # ============================================================================ §2.2 evolution
+def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Row-wise cross product of (k, 3) arrays: np.cross's arithmetic (same values)
+    without its axis handling, which dominates for the few rows of one fit step."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
 class _Fitter:
     """Fits (piecewise) geodesics to the level set d = c of a signed distance field."""
 
@@ -550,6 +560,10 @@ class _Fitter:
         self.budget = budget
         self.maxfev = maxfev
         self.n_traces = 0
+        #: the field's values at each face's corners, (m, 3): a sample's value is their
+        #: barycentric mean (DistanceField.at without its index checks: the tracer's
+        #: faces are valid)
+        self._fv = np.ascontiguousarray(field.values[surface.faces])
         #: weight of the least-squares term against the reward τ² per unit in-band
         #: length; below 1 the fit favours reach (the in-band length) over closeness
         self.eps = 1.0
@@ -558,11 +572,13 @@ class _Fitter:
     def _in_band(self, curve: SurfaceCurve) -> tuple[int, float, float]:
         """Index of the last sample before |d - c| first exceeds tau·w, the objective
         ∫ (r² − τ²) ds over that prefix (r = (d − c)/w), and its length."""
-        r = (self.f.at_curve(curve) - self.c) / self.w
+        r = (np.einsum("ij,ij->i", curve.barycentric, self._fv[curve.faces]) - self.c) \
+            / self.w
         out = ~(np.abs(r) <= self.tau)  # NaN (outside the solved band) is out
         out[0] = False
-        last = int(np.argmax(out)) - 1 if out.any() else len(r) - 1
-        ds = np.linalg.norm(np.diff(curve.points[:last + 1], axis=0), axis=1)
+        last = int(out.argmax()) - 1 if out.any() else len(r) - 1
+        dp = np.diff(curve.points[:last + 1], axis=0)
+        ds = np.sqrt(np.einsum("ij,ij->i", dp, dp))
         rr = self.eps * r[:last + 1] ** 2 - self.tau ** 2
         val = float(np.sum(0.5 * (rr[1:] + rr[:-1]) * ds)) if last > 0 else 0.0
         return last, val, float(ds.sum())
@@ -575,12 +591,12 @@ class _Fitter:
         g = self.f.gradient_at(faces)
         g = g - np.einsum("ij,ij->i", g, n)[:, None] * n
         g = _unit(g)
-        t = np.cross(g, n)  # left of t is n × t = g: larger values on the left
+        t = _cross(g, n)  # left of t is n × t = g: larger values on the left
         return sign * _unit(t), g
 
     def _rotate(self, t: NDArray[np.float64], n: NDArray[np.float64],
                 theta: NDArray[np.float64]) -> NDArray[np.float64]:
-        b = np.cross(n, t)
+        b = _cross(n, t)
         return np.cos(theta)[:, None] * t + np.sin(theta)[:, None] * b
 
     def _trace(self, starts: Any, dirs: NDArray[np.float64], length: float
@@ -618,11 +634,14 @@ class _Fitter:
         n_arc = normal.arc_length - normal.arc_length[normal.meta["start_index"]]
         if n_arc[-1] <= n_arc[0]:
             n_arc = n_arc + np.linspace(0.0, 1e-12, len(n_arc))
+        # both ends of every segment of the normal in the segment's face, once: each
+        # objective evaluation only interpolates them
+        ends = _segment_barycentrics(s, normal)
 
         def rays(params: NDArray[np.float64]) -> tuple[list[SurfaceCurve], Any]:
             delta = np.clip(params[:, 0] * self.w, n_arc[0], n_arc[-1])
             theta = params[:, 1]
-            loc = _points_along(s, normal, n_arc, delta)
+            loc = _points_along(s, normal, n_arc, delta, ends)
             nn = s.normal_at(loc.faces, loc.barycentric)
             tt = t0 - np.einsum("ij,ij->i", np.broadcast_to(t0, nn.shape), nn)[:, None] * nn
             d = self._rotate(_unit(tt), nn, theta)
@@ -721,18 +740,33 @@ class _Fitter:
         return self._cut(best)
 
 
+def _segment_barycentrics(surface: Surface, curve: SurfaceCurve
+                          ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Barycentrics of both ends of each segment ``i, i + 1`` of ``curve`` in the
+    segment's face ``faces[i]``: two (k − 1, 3) arrays."""
+    f = curve.faces[:-1]
+    return (surface.barycentric(f, curve.points[:-1]),
+            surface.barycentric(f, curve.points[1:]))
+
+
 def _points_along(surface: Surface, curve: SurfaceCurve, arc: NDArray[np.float64],
-                  at: NDArray[np.float64]) -> Any:
+                  at: NDArray[np.float64],
+                  ends: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
+                  ) -> Any:
     """Surface points at arc-length positions ``at`` along ``curve`` (``arc`` its arc
     length per sample), as a Location; exact on the mesh: a point between samples i and
-    i + 1 lies in ``faces[i]`` (the tracer's convention)."""
+    i + 1 lies in ``faces[i]`` (the tracer's convention). ``ends`` are the segments'
+    end barycentrics (:func:`_segment_barycentrics`) when known."""
     from fabkit.geometry.curves import Location
     i = np.clip(np.searchsorted(arc, at, side="right") - 1, 0, len(arc) - 2)
     seg = np.maximum(arc[i + 1] - arc[i], 1e-300)
     t = np.clip((at - arc[i]) / seg, 0.0, 1.0)
     f = curve.faces[i]
-    b0 = surface.barycentric(f, curve.points[i])
-    b1 = surface.barycentric(f, curve.points[i + 1])
+    if ends is None:
+        b0 = surface.barycentric(f, curve.points[i])
+        b1 = surface.barycentric(f, curve.points[i + 1])
+    else:
+        b0, b1 = ends[0][i], ends[1][i]
     b = np.clip((1 - t)[:, None] * b0 + t[:, None] * b1, 0.0, None)
     b /= b.sum(1, keepdims=True)
     return Location(f, b, surface.point_at(f, b), np.zeros(len(f)))
@@ -904,6 +938,34 @@ def _close(c: SurfaceCurve, width: float) -> SurfaceCurve:
                         c.normals[keep], False, np.append(bp, i1 - i0), m)
 
 
+#: cost of one back-substitution of the whole surface's signed heat solve, as a share
+#: of its factorisation (measured on the 34k-face roof: 0.048 s against 1.13 s of CPU)
+_SOLVE_SHARE = 0.04
+#: factorisation time grows as (faces)^_FACTOR_EXP (measured: a 8,154-face band 0.105 s,
+#: the whole 34,126-face roof 1.13 s, exponent log(10.7)/log(4.19) = 1.66)
+_FACTOR_EXP = 1.6
+
+
+def _distance_domain(surface: Surface, source_length: float, width: float, band: float
+                     ) -> float | None:
+    """The band radius to solve each curve's distance on, or None for the whole surface.
+
+    A band solve factorises its own sub-mesh for every curve; the whole surface is
+    factorised once (the solver is cached with the surface) and every further curve
+    costs a back-substitution. With n ≈ area / (width · source length) curves and a
+    band holding a share a ≈ 2 · band · source length / area of the faces, the whole
+    surface is cheaper when n · (a^e + s · a) > 1 + n · s (e = ``_FACTOR_EXP``,
+    s = ``_SOLVE_SHARE``, in units of one whole factorisation). Both domains give the
+    same distances below the band radius up to the heat method's boundary effect
+    (tests/test_patterns.py checks it).
+    """
+    area = float(surface.area)
+    n = area / max(width * source_length, 1e-300)
+    a = min(1.0, 2.0 * band * source_length / max(area, 1e-300))
+    s, e = _SOLVE_SHARE, _FACTOR_EXP
+    return None if n * (a ** e + s * a) > 1.0 + n * s else band
+
+
 def evolve(surface: Surface, *, width: float, tolerance: float = 0.07,
            source: SurfaceCurve | ArrayLike | None = None, sides: str = "both",
            max_curves: int = 500, max_pieces: int = 200, maxfev: int = 40,
@@ -977,9 +1039,12 @@ def evolve(surface: Surface, *, width: float, tolerance: float = 0.07,
     min_len = w if min_level_length is None else check_positive(min_level_length,
                                                                 "min_level_length")
     solver = DistanceSolver.for_surface(surface)
-    # distances are needed up to ~w(1 + tolerance) from each curve: solve on a band
+    # distances are needed up to ~w(1 + tolerance) from each curve: a band around it
+    # holds them; solve there, or on the whole surface when one factorisation of it
+    # reused for every curve is cheaper than one per band (_distance_domain)
     band = 1.6 * w + 6.0 * surface.mean_edge_length
-    f_src = solver.from_curve(src, band=band)
+    domain = _distance_domain(surface, src.length, w, band)
+    f_src = solver.from_curve(src, band=domain)
     vmax, vmin = float(np.nanmax(f_src.values)), float(np.nanmin(f_src.values))
     if w >= max(vmax, -vmin):
         raise InvalidInput(
@@ -1020,7 +1085,7 @@ def evolve(surface: Surface, *, width: float, tolerance: float = 0.07,
             rows[sgn].append(row)
             n_curves += len(row)
             try:
-                prev_field = solver.from_curves(row, band=band)
+                prev_field = solver.from_curves(row, band=domain)
             except (GeometryError, ValueError, RuntimeError) as exc:
                 # the distance solve of this row failed (e.g. a factorisation on a sliver
                 # band): this side ends here, the rest is bare (see evolve_covering)
@@ -1042,7 +1107,8 @@ def evolve(surface: Surface, *, width: float, tolerance: float = 0.07,
     metrics["n_breakpoint_paths"] = len(paths)
     metrics["n_rows"] = len(groups)
     params = {"method": "evolution", "width": w, "tolerance": tau, "sides": sides,
-              "band": band, "source_index": sum(len(r) for r in rows[-1]),
+              "band": band, "distance_domain": "band" if domain else "surface",
+              "source_index": sum(len(r) for r in rows[-1]),
               "max_pieces": max_pieces, "maxfev": maxfev, "min_level_length": min_len,
               "rows": groups,
               "stopped": {("left" if k > 0 else "right"): v for k, v in stopped.items()}}
