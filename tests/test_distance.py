@@ -267,3 +267,29 @@ def test_banded_signed_distance_matches_full_solve_inside_the_band():
     assert np.allclose(band.gradient_at(a.faces), full.face_gradients[a.faces], atol=0.02)
     with pytest.raises(InvalidInput, match="band must be > 0"):
         solver.from_curve(gc, band=-1.0)
+
+
+def test_what_geometry_central_prints_goes_into_the_error_not_the_terminal(capfd):
+    """geometry-central writes its solver diagnostics to the process's file descriptors
+    (``Solver internals->factorization error: 1`` on a bad sub-mesh); the user gets them
+    inside the one error, not as a stray line."""
+    import os
+
+    from fabkit.errors import GeometryError
+    from fabkit.geometry.distance import DistanceSolver
+
+    solver = DistanceSolver(surfaces.plane(10.0, 10.0, resolution=4))
+
+    def native_failure() -> None:
+        os.write(2, b"Solver internals->factorization error: 1\n")
+        os.write(1, b"more native noise\n")
+        raise RuntimeError("factorization failed")
+
+    with pytest.raises(GeometryError, match=r"factorization failed \(Solver internals"):
+        solver._gc_call(native_failure)
+    out, err = capfd.readouterr()
+    assert "Solver internals" not in err and "native noise" not in out
+    # a call that succeeds returns its value; the descriptors are restored afterwards
+    assert solver._gc_call(lambda: 42) == 42
+    os.write(2, b"after\n")
+    assert "after" in capfd.readouterr().err

@@ -251,14 +251,18 @@ class DistanceSolver:
     def _gc_call(self, fn: Any, *args: Any) -> Any:
         """Call into geometry-central; its RuntimeErrors (non-finite Laplacian entries on
         needle triangles, failed factorisations) become a GeometryError that says why."""
+        from fabkit._util.native import native_output
         try:
-            return fn(*args)
+            with native_output() as printed:   # its diagnostics go into the message
+                return fn(*args)
         except RuntimeError as exc:
             angle = float(np.degrees(self.surface.corner_angles.min()))
+            said = " ".join(" ".join(printed).split())[:200]
             raise GeometryError(
                 f"the geodesic distance solver (potpourri3d / geometry-central) failed on "
-                f"surface {self.surface.name!r}: {exc}; its smallest triangle angle is "
-                f"{angle:.3g}°: remesh the surface to better-shaped triangles") from None
+                f"surface {self.surface.name!r}: {exc}{f' ({said})' if said else ''}; its "
+                f"smallest triangle angle is {angle:.3g}°: remesh the surface to "
+                "better-shaped triangles") from None
 
     @property
     def heat(self) -> Any:
