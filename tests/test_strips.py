@@ -670,3 +670,28 @@ def test_joint_trim_jacobian_matches_finite_differences(roof_setup):
 def test_bad_optimize_mode(cyl):
     with pytest.raises(InvalidInput, match="optimize must be True, False or one of trim, free"):
         S.tangent_developable(cyl, [helix(cyl, n=11)], width=10.0, optimize="joint")
+
+
+def test_merging_a_near_twin_ruling_keeps_the_curve_so_mechanics_uses_the_surface(cyl):
+    """A ruling dropped as the near twin of its predecessor (trim.merge_close_rulings)
+    must not lose the guiding curve: without it κ and θ come from the polyline's
+    turning angles, which spike at the merged ruling (the roof's S8 in the README
+    check went from bending utilisation 0.17 to 3.6). On the cylinder helix the normal
+    curvature is sin²ψ/R and the geodesic torsion sinψ·cosψ/R at every ruling."""
+    from fabkit.strips.mechanics import strip_mechanics
+    from fabkit.strips.trim import merge_close_rulings
+    c = helix(cyl, n=61)
+    p = c.points.copy()
+    p[30] = p[29] + 1e-5 * (p[30] - p[29])      # a near twin of sample 29
+    loc = cyl.locate(p)
+    T = c.tangents.copy()
+    T[30] = T[29]
+    st = S.binormal(cyl, SurfaceCurve(loc.points, loc.faces, loc.barycentric, T, c.normals),
+                    100.0)
+    merged, n = merge_close_rulings(st, surface=cyl)
+    assert n == 1 and len(merged) == 60 and len(merged.curve) == 60
+    m = strip_mechanics(merged)
+    assert m.source == "surface"
+    # jitter-free grid, edge/R ~ 0.05: the shape tensor is good to a few per cent
+    assert np.allclose(m.curvature, math.sin(PSI) ** 2 / R, rtol=0.05)
+    assert np.allclose(m.torsion, TAU, rtol=0.05)

@@ -246,8 +246,8 @@ def merge_close_rulings(strip: Strip, rel: float = 1e-3, surface: Surface | None
     -------
     strip : Strip
         The strip itself when nothing was dropped, else a copy with
-        ``meta["merged_rulings"]``, its diagnostics recomputed, and without its guiding
-        curve (which no longer has a sample per ruling).
+        ``meta["merged_rulings"]``, its diagnostics recomputed, and its guiding curve
+        at the kept samples (None where it had no sample per ruling).
     dropped : int
         Rulings dropped.
     """
@@ -264,9 +264,24 @@ def merge_close_rulings(strip: Strip, rel: float = 1e-3, surface: Surface | None
     from fabkit.strips.methods import _diagnose
     n = int((~keep).sum())
     out = replace(strip, center=strip.center[keep], left=strip.left[keep],
-                  right=strip.right[keep], normals=strip.normals[keep], curve=None,
+                  right=strip.right[keep], normals=strip.normals[keep],
+                  curve=_kept_samples(strip.curve, keep),
                   meta={**strip.meta, "merged_rulings": n})
     return _diagnose(out, surface), n
+
+
+def _kept_samples(curve: Any, keep: NDArray[np.bool_]) -> Any:
+    """The guiding curve at the kept rulings, where it has one sample per ruling (so the
+    panel's κ and θ still come from the surface's shape tensor, not from the polyline's
+    turning angles, which spike where a near-twin ruling went); else None."""
+    if curve is None or len(curve) != len(keep):
+        return None
+    from fabkit.geometry.curves import SurfaceCurve
+    idx = np.nonzero(keep)[0]
+    bp = np.searchsorted(idx, np.intersect1d(np.asarray(curve.breakpoints), idx))
+    return SurfaceCurve(curve.points[idx], curve.faces[idx], curve.barycentric[idx],
+                        curve.tangents[idx], curve.normals[idx], curve.hit_boundary, bp,
+                        dict(curve.meta))
 
 
 def _distinct(strip: Strip) -> int:
