@@ -49,6 +49,9 @@ def page(browser, studio):
     pg.on("pageerror", lambda e: errors.append(f"pageerror: {e}"))
     pg.goto(studio.url)
     pg.wait_for_function("window.studio && window.studio.ready === true", timeout=120_000)
+    # what the page said once loaded: the module's tests share the page, in any order
+    pg.load_errors = list(errors)
+    pg.load_status = pg.locator("#status").inner_text()
     yield pg
     pg.close()
 
@@ -70,8 +73,8 @@ def _edge_lengths(X, edges) -> np.ndarray:
 
 
 def test_page_loads_without_script_errors(page):
-    assert page.errors == []
-    assert "ready" in page.locator("#status").inner_text()
+    assert page.load_errors == []
+    assert "ready" in page.load_status
 
 
 def test_views_are_drawn(page):

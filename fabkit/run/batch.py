@@ -265,7 +265,7 @@ def _dask(payload: list[tuple[str, str]], address: str,
         # one deadline for all: each job's timeout, times the rounds the cluster needs
         wait = None if job_timeout is None else job_timeout * len(payload) + connect_timeout
         try:
-            for fut in as_completed(futures, timeout=wait):
+            for fut in as_completed(futures, loop=client.loop, timeout=wait):
                 r = fut.result()
                 results[index[fut.key]] = r
                 if progress:
