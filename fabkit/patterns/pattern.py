@@ -966,6 +966,60 @@ def _distance_domain(surface: Surface, source_length: float, width: float, band:
     return None if n * (a ** e + s * a) > 1.0 + n * s else band
 
 
+
+class _Growth:
+    """The rows of one side of an evolution: the level set at ±w of the previous row's
+    distance field, fitted by piecewise geodesics (:func:`_fit_curve`), row after row
+    until no level set is left, the budget of curves is spent or a solve fails."""
+
+    def __init__(self, surface: Surface, solver: DistanceSolver, domain: float | None,
+                 w: float, tau: float, budget: float, maxfev: int, min_len: float,
+                 min_piece: float, max_pieces: int) -> None:
+        self.surface, self.solver, self.domain = surface, solver, domain
+        self.w, self.tau, self.budget, self.maxfev = w, tau, budget, maxfev
+        self.min_len, self.min_piece, self.max_pieces = min_len, min_piece, max_pieces
+        self.n_traces = 0
+
+    def side(self, sgn: int, f_src: Any, rows: list[list[SurfaceCurve]],
+             stopped: dict[int, str], n_curves: int, max_curves: int) -> int:
+        """Grow the rows of side ``sgn`` into ``rows``; the curve count after it."""
+        surface, w, min_len = self.surface, self.w, self.min_len
+        prev_field = f_src
+        gen = 0
+        while n_curves < max_curves:
+            levels = [c for c in prev_field.isolines(sgn * w) if c.length >= min_len]
+            if not levels:
+                break
+            gen += 1
+            row: list[SurfaceCurve] = []
+            for part, level in enumerate(levels[:max(1, max_curves - n_curves)]):
+                fitter = _Fitter(surface, prev_field, sgn * w, w, self.tau, self.budget,
+                                 self.maxfev)
+                try:
+                    curve = _fit_curve(surface, fitter, level, self.min_piece,
+                                       self.max_pieces,
+                                       {"generation": sgn * gen, "component": part,
+                                        "side": "left" if sgn > 0 else "right"})
+                except GeometryError:
+                    continue
+                self.n_traces += fitter.n_traces
+                if curve.length < max(min_len, 0.5 * level.length):
+                    continue  # the geodesic pieces cannot follow this level set
+                row.append(curve)
+            if not row:
+                break
+            rows.append(row)
+            n_curves += len(row)
+            try:
+                prev_field = self.solver.from_curves(row, band=self.domain)
+            except (GeometryError, ValueError, RuntimeError) as exc:
+                # the distance solve of this row failed (e.g. a factorisation on a sliver
+                # band): this side ends here, the rest is bare (see evolve_covering)
+                stopped[sgn] = " ".join(str(exc).split())
+                break
+        return n_curves
+
+
 def evolve(surface: Surface, *, width: float, tolerance: float = 0.07,
            source: SurfaceCurve | ArrayLike | None = None, sides: str = "both",
            max_curves: int = 500, max_pieces: int = 200, maxfev: int = 40,
@@ -1056,41 +1110,13 @@ def evolve(surface: Surface, *, width: float, tolerance: float = 0.07,
     # rows of curves per side; a row holds several curves where the level set split
     rows: dict[int, list[list[SurfaceCurve]]] = {1: [], -1: []}
     stopped: dict[int, str] = {}
-    n_traces = 0
     n_curves = 1
     todo = (1, -1) if sides == "both" else ((1,) if sides == "left" else (-1,))
+    grow = _Growth(surface, solver, domain, w, tau, budget, maxfev, min_len, min_piece,
+                   max_pieces)
     for sgn in todo:
-        prev_field = f_src
-        gen = 0
-        while n_curves < max_curves:
-            levels = [c for c in prev_field.isolines(sgn * w) if c.length >= min_len]
-            if not levels:
-                break
-            gen += 1
-            row: list[SurfaceCurve] = []
-            for part, level in enumerate(levels[:max(1, max_curves - n_curves)]):
-                fitter = _Fitter(surface, prev_field, sgn * w, w, tau, budget, maxfev)
-                try:
-                    curve = _fit_curve(surface, fitter, level, min_piece, max_pieces,
-                                       {"generation": sgn * gen, "component": part,
-                                        "side": "left" if sgn > 0 else "right"})
-                except GeometryError:
-                    continue
-                n_traces += fitter.n_traces
-                if curve.length < max(min_len, 0.5 * level.length):
-                    continue  # the geodesic pieces cannot follow this level set
-                row.append(curve)
-            if not row:
-                break
-            rows[sgn].append(row)
-            n_curves += len(row)
-            try:
-                prev_field = solver.from_curves(row, band=domain)
-            except (GeometryError, ValueError, RuntimeError) as exc:
-                # the distance solve of this row failed (e.g. a factorisation on a sliver
-                # band): this side ends here, the rest is bare (see evolve_covering)
-                stopped[sgn] = " ".join(str(exc).split())
-                break
+        n_curves = grow.side(sgn, f_src, rows[sgn], stopped, n_curves, max_curves)
+    n_traces = grow.n_traces
     order = rows[-1][::-1] + [[src]] + rows[1]
     curves = [c for r in order for c in r]
     groups, k = [], 0

@@ -1194,67 +1194,97 @@ def segment(surface: Surface, *, width: float, tolerance: float = 0.07,
                               "mode": "labels" if labels is not None else "automatic",
                               "max_patches": int(max_patches), "min_faces": mf, "reach": r,
                               "pattern": _jsonable(dict(pattern_kw))}
-    results: list[tuple[NDArray[np.int64], Pattern | None, dict[str, Any]]] = []
-    whole: dict[str, Any] | None = None
     cuts: list[dict[str, Any]] = []
+    whole: dict[str, Any] | None = None
     if labels is not None:
-        lab = _check_labels(labels, surface)
-        for i in range(int(lab.max()) + 1):
-            fi = np.nonzero(lab == i)[0]
-            sub, _ = sub_surface(surface, fi)
-            pat, m = _make_pattern(sub, w, tau, method, pattern_kw)
-            m["n_components"] = len(_components(surface, fi))
-            results.append((fi, pat, m))
+        results, lab = _patches_of_labels(surface, labels, w, tau, method, pattern_kw)
     else:
-        ev_kw = {k: v for k, v in pattern_kw.items() if method == "evolution"}
-        fi0 = np.arange(surface.n_faces, dtype=np.int64)
-        # step 1 on the whole surface: the piecewise-geodesic family (its errors, e.g. a
-        # width too large for the surface, are the caller's)
-        from fabkit.patterns.coverage import _solve
-        fam0 = _solve(lambda: evolve(surface, width=w, tolerance=tau, source=source,
-                                     **ev_kw), surface)
-        m0 = _family_metrics(fam0, surface, tau)
-        whole = dict(m0)
-        pat0, pm0 = (fam0, m0) if method == "evolution" else _make_pattern(
-            surface, w, tau, method, pattern_kw)
-        # queue: (faces, patch pattern, its metrics, the family to cut along)
-        todo: list[tuple[NDArray[np.int64], Pattern | None, dict[str, Any],
-                         Pattern | None]] = [(fi0, pat0, pm0, fam0)]
-        while todo:
-            # the largest patch first: the patch budget goes where most area is
-            big = max(range(len(todo)), key=lambda i: (len(todo[i][0]), -i))
-            fi, pat, m, fam = todo.pop(big)
-            room = int(max_patches) - len(results) - len(todo)
-            if m["within_tolerance"] or room < 2 or len(fi) < 2 * mf or fam is None:
-                results.append((fi, pat, m))
-                continue
-            pieces, info = _split_region(surface, fi, fam, r, mf, room)
-            if len(pieces) < 2:
-                m.setdefault("unsplit", "its breakpoint paths separate nothing"
-                             if info.get("n_paths") else "its family has no breakpoint "
-                             "and leaves nothing bare")
-                results.append((fi, pat, m))
-                continue
-            info["area"] = float(surface.face_areas[fi].sum())
-            cuts.append(info)
-            fam_pts = np.vstack([c.points for c in fam.curves])
-            fam_tan = np.vstack([c.tangents for c in fam.curves])
-            tree = cKDTree(fam_pts)
-            for piece in pieces:
-                sub, _ = sub_surface(surface, piece)
-                fa = surface.face_areas[piece]
-                cen = (surface.vertices[surface.faces[piece]].mean(1) * fa[:, None]).sum(0)
-                along = fam_tan[tree.query(cen / fa.sum())[1]]
-                kp, km = _make_pattern(sub, w, tau, method, pattern_kw, along)
-                if method == "evolution":
-                    kf = kp
-                else:
-                    kf, _ = _make_pattern(sub, w, tau, "evolution", {})
-                todo.append((piece, kp, km, kf))
-        results.sort(key=lambda t: int(t[0].min()))
-        lab = np.empty(surface.n_faces, dtype=np.int64)
-        for i, (fi, _, _) in enumerate(results):
-            lab[fi] = i
+        results, lab, whole = _recut(surface, w, tau, method, pattern_kw, source, r, mf,
+                                     int(max_patches), cuts)
+    return _assemble(surface, results, lab, params, whole, cuts)
+
+
+_Result = tuple[NDArray[np.int64], "Pattern | None", dict[str, Any]]
+
+
+def _patches_of_labels(surface: Surface, labels: ArrayLike, w: float, tau: float,
+                       method: str, pattern_kw: dict[str, Any]
+                       ) -> tuple[list[_Result], NDArray[np.int64]]:
+    """The user's face labels as patches, each with its own pattern."""
+    results: list[_Result] = []
+    lab = _check_labels(labels, surface)
+    for i in range(int(lab.max()) + 1):
+        fi = np.nonzero(lab == i)[0]
+        sub, _ = sub_surface(surface, fi)
+        pat, m = _make_pattern(sub, w, tau, method, pattern_kw)
+        m["n_components"] = len(_components(surface, fi))
+        results.append((fi, pat, m))
+    return results, lab
+
+
+def _recut(surface: Surface, w: float, tau: float, method: str, pattern_kw: dict[str, Any],
+           source: Any, r: float, mf: int, max_patches: int, cuts: list[dict[str, Any]]
+           ) -> tuple[list[_Result], NDArray[np.int64], dict[str, Any]]:
+    """Paper 1 §2.2: the piecewise-geodesic family on the whole surface, then patches cut
+    along its breakpoint paths, largest first, until each holds the tolerance or the
+    budget is spent; (patches, face labels, the whole-surface family's metrics)."""
+    results: list[_Result] = []
+    ev_kw = {k: v for k, v in pattern_kw.items() if method == "evolution"}
+    fi0 = np.arange(surface.n_faces, dtype=np.int64)
+    # step 1 on the whole surface: the piecewise-geodesic family (its errors, e.g. a
+    # width too large for the surface, are the caller's)
+    from fabkit.patterns.coverage import _solve
+    fam0 = _solve(lambda: evolve(surface, width=w, tolerance=tau, source=source,
+                                 **ev_kw), surface)
+    m0 = _family_metrics(fam0, surface, tau)
+    whole = dict(m0)
+    pat0, pm0 = (fam0, m0) if method == "evolution" else _make_pattern(
+        surface, w, tau, method, pattern_kw)
+    # queue: (faces, patch pattern, its metrics, the family to cut along)
+    todo: list[tuple[NDArray[np.int64], Pattern | None, dict[str, Any],
+                     Pattern | None]] = [(fi0, pat0, pm0, fam0)]
+    while todo:
+        # the largest patch first: the patch budget goes where most area is
+        big = max(range(len(todo)), key=lambda i: (len(todo[i][0]), -i))
+        fi, pat, m, fam = todo.pop(big)
+        room = int(max_patches) - len(results) - len(todo)
+        if m["within_tolerance"] or room < 2 or len(fi) < 2 * mf or fam is None:
+            results.append((fi, pat, m))
+            continue
+        pieces, info = _split_region(surface, fi, fam, r, mf, room)
+        if len(pieces) < 2:
+            m.setdefault("unsplit", "its breakpoint paths separate nothing"
+                         if info.get("n_paths") else "its family has no breakpoint "
+                         "and leaves nothing bare")
+            results.append((fi, pat, m))
+            continue
+        info["area"] = float(surface.face_areas[fi].sum())
+        cuts.append(info)
+        fam_pts = np.vstack([c.points for c in fam.curves])
+        fam_tan = np.vstack([c.tangents for c in fam.curves])
+        tree = cKDTree(fam_pts)
+        for piece in pieces:
+            sub, _ = sub_surface(surface, piece)
+            fa = surface.face_areas[piece]
+            cen = (surface.vertices[surface.faces[piece]].mean(1) * fa[:, None]).sum(0)
+            along = fam_tan[tree.query(cen / fa.sum())[1]]
+            kp, km = _make_pattern(sub, w, tau, method, pattern_kw, along)
+            if method == "evolution":
+                kf = kp
+            else:
+                kf, _ = _make_pattern(sub, w, tau, "evolution", {})
+            todo.append((piece, kp, km, kf))
+    results.sort(key=lambda t: int(t[0].min()))
+    lab = np.empty(surface.n_faces, dtype=np.int64)
+    for i, (fi, _, _) in enumerate(results):
+        lab[fi] = i
+    return results, lab, whole
+
+
+def _assemble(surface: Surface, results: list[_Result], lab: NDArray[np.int64],
+              params: dict[str, Any], whole: dict[str, Any] | None,
+              cuts: list[dict[str, Any]]) -> Segmentation:
+    """Patches, patch boundaries, seams and the metrics of a segmentation."""
     patches = []
     for i, (fi, pat, m) in enumerate(results):
         sub, vmap = sub_surface(surface, fi)
