@@ -154,7 +154,7 @@ def test_same_design_in_metres_and_millimetres_gives_the_same_cut_files(tmp_path
 
 def test_coarse_mesh_is_refined_in_one_plain_line(tmp_path, capsys):
     code = main(["panels", str(DATA / "hypar.obj"), "--units", "m", "--width", "0.9m",
-                 "--thickness", "4 mm", "--out", str(tmp_path / "o")])
+                 "--thickness", "4 mm", "--formats", "dxf", "--out", str(tmp_path / "o")])
     io = capsys.readouterr()
     assert code == 0, io.err
     lines = [ln for ln in io.out.splitlines() if ln.startswith("refined hypar")]

@@ -78,7 +78,9 @@ def test_rect_layout_many_sheets() -> None:
     dims = rng.uniform([100, 40, 0], [900, 300, 3], size=(60, 3))
     panels = [rect(w, h, f"P{i}", angle=a) for i, (w, h, a) in enumerate(dims)]
     sheet = (2440.0, 1220.0)
-    sheets = layout(panels, sheet=sheet, margin=10, spacing=5)
+    # rectangle packing and filling only: the true-shape re-nest (sparrow, ~2 s a sheet)
+    # is tested in test_deliverables
+    sheets = layout(panels, sheet=sheet, margin=10, spacing=5, fill_max_sheets=0)
     assert len(sheets) >= 2
     check_sheets(sheets, panels, sheet, 10, 5)
     verify_layout(sheets, spacing=5)
@@ -90,7 +92,7 @@ def test_rect_layout_many_sheets() -> None:
     # turned parts are packed along their minimum rectangle: no waste from the turn, the
     # same parts given axis-aligned need as many sheets
     straight = [rect(w, h, f"P{i}") for i, (w, h, _) in enumerate(dims)]
-    assert len(layout(straight, sheet=sheet)) == len(sheets)
+    assert len(layout(straight, sheet=sheet, fill_max_sheets=0)) == len(sheets)
     box_area = sum(float(np.prod(np.ptp(p.outline, axis=0))) for p in panels)
     assert area / box_area < 0.8       # the axis boxes of the turned input would waste a lot
     # the placement matrix maps the input part onto the placed one
