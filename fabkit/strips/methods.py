@@ -60,7 +60,7 @@ from fabkit.strips.strip import (
     _deviation,
     evaluate,
 )
-from fabkit.strips.trim_opt import TrimPlan, optimise_trims
+from fabkit.strips.trim_opt import SparseResiduals, TrimPlan, optimise_trims
 
 if TYPE_CHECKING:  # pragma: no cover
     from fabkit.geometry.curves import SurfaceCurve
@@ -557,7 +557,7 @@ def _param(curve: SurfaceCurve) -> NDArray[np.float64]:
 
 
 # ---------------------------------------------------------------------------- step 4
-class _TrimProblem:
+class _TrimProblem(SparseResiduals):
     """Least-squares problem of step 4 for one panel: variables A_i, B_i (6k values).
 
     Residual blocks (all in model length units, multiplied by their weights):
@@ -710,16 +710,7 @@ class _TrimProblem:
             vals.append(np.full(self.nvar, w["regularise"]))
             res.append(r)
             nrow += self.nvar
-        J = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                          shape=(nrow, self.nvar))
-        self._key, self._val = key, (np.concatenate(res), J)
-        return self._val
-
-    def fun(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
-        return self.evaluate(x)[0]
-
-    def jac(self, x: NDArray[np.float64]) -> sp.csr_matrix:
-        return self.evaluate(x)[1]
+        return self._store(key, res, rows, cols, vals, nrow)
 
 
 def _check_weights(weights: dict[str, float] | None) -> dict[str, float]:

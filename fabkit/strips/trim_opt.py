@@ -70,7 +70,34 @@ def _closest_on_polyline(X: NDArray[np.float64], P: NDArray[np.float64],
     return _point_polyline(X, P)
 
 
-class _Joint:
+class SparseResiduals:
+    """A least-squares problem whose residuals and sparse Jacobian are assembled together
+    from COO blocks and kept for the last ``x``, so scipy's ``least_squares`` gets
+    ``fun`` and ``jac`` from one evaluation (subclasses define ``evaluate`` and ``nvar``)."""
+
+    nvar: int
+    _key: bytes | None
+    _val: tuple[NDArray[np.float64], sp.csr_matrix] | None
+
+    def evaluate(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], sp.csr_matrix]:
+        raise NotImplementedError
+
+    def _store(self, key: bytes, res: list[NDArray[np.float64]], rows: list[NDArray[np.int64]],
+               cols: list[NDArray[np.int64]], vals: list[NDArray[np.float64]], nrow: int
+               ) -> tuple[NDArray[np.float64], sp.csr_matrix]:
+        J = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                          shape=(nrow, self.nvar))
+        self._key, self._val = key, (np.concatenate(res), J)
+        return self._val
+
+    def fun(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        return self.evaluate(x)[0]
+
+    def jac(self, x: NDArray[np.float64]) -> sp.csr_matrix:
+        return self.evaluate(x)[1]
+
+
+class _Joint(SparseResiduals):
     """The joint least-squares problem over the trims of all panels."""
 
     def __init__(self, plans: list[TrimPlan], weights: dict[str, float]) -> None:
@@ -213,16 +240,7 @@ class _Joint:
             wr = w["regularise"]
             add(wr * (x - self.x0), np.arange(self.nvar), np.arange(self.nvar),
                 np.full(self.nvar, wr), self.nvar)
-        J = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                          shape=(nrow, self.nvar))
-        self._key, self._val = key, (np.concatenate(res), J)
-        return self._val
-
-    def fun(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
-        return self.evaluate(x)[0]
-
-    def jac(self, x: NDArray[np.float64]) -> sp.csr_matrix:
-        return self.evaluate(x)[1]
+        return self._store(key, res, rows, cols, vals, nrow)
 
 
 def optimise_trims(plans: list[TrimPlan], weights: dict[str, float], max_nfev: int = 50,
