@@ -38,3 +38,20 @@ def _strict() -> Iterator[None]:
     yield
     for f in dataclasses.fields(tol):  # a test that changed a tolerance leaves no trace
         setattr(tol, f.name, getattr(saved, f.name))
+
+
+@pytest.fixture
+def run(capsys, monkeypatch):
+    """The CLI in-process in a given folder (fast): ``run(args, cwd)`` gives the exit
+    code and the streams as ``returncode``, ``stdout``, ``stderr``."""
+    from types import SimpleNamespace
+
+    from fabkit.run.cli import main
+
+    def go(args, cwd):
+        monkeypatch.chdir(cwd)
+        code = main([*args, "--quiet"])
+        out = capsys.readouterr()
+        return SimpleNamespace(returncode=code, stdout=out.out, stderr=out.err)
+
+    return go

@@ -6,25 +6,10 @@ import os
 import re
 import subprocess
 import sys
-from types import SimpleNamespace
 
 import pytest
 
 from fabkit.geometry.builtin import roof
-from fabkit.run.cli import main
-
-
-@pytest.fixture
-def run(capsys, monkeypatch):
-    """Run the CLI in-process (fast) in a given folder; returns code and streams."""
-
-    def go(args, cwd):
-        monkeypatch.chdir(cwd)
-        code = main([*args, "--quiet"])
-        out = capsys.readouterr()
-        return SimpleNamespace(returncode=code, stdout=out.out, stderr=out.err)
-
-    return go
 
 
 def assert_clean_failure(res, pattern, tmp_path, before):

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import math
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -17,7 +16,6 @@ from _meshes import cylinder, jittered, paraboloid, paraboloid_gaussian, sphere
 
 from fabkit.geometry.curvature import curvature
 from fabkit.geometry.curves import SurfaceCurve
-from fabkit.run.cli import main
 from fabkit.strips import methods as S
 from fabkit.strips.mechanics import check_panel, strip_mechanics
 
@@ -140,19 +138,6 @@ def test_circle_of_latitude_has_geodesic_curvature_cot_theta_over_r():
 
 
 # ---------------------------------------------------------------------- 1. §4 from the panels
-@pytest.fixture
-def run(capsys, monkeypatch):
-    """The CLI in-process in a given folder: exit code and streams."""
-
-    def go(args, cwd):
-        monkeypatch.chdir(cwd)
-        code = main([*args, "--quiet"])
-        out = capsys.readouterr()
-        return SimpleNamespace(returncode=code, stdout=out.out, stderr=out.err)
-
-    return go
-
-
 @pytest.fixture(scope="module")
 def para_obj(tmp_path_factory):
     """A near-cylindrical paraboloid (κ1 = 1/2000 mm, κ2 = 1/400 000 mm) on a jittered

@@ -36,7 +36,7 @@ import trimesh
 from numpy.typing import ArrayLike, NDArray
 from shapely.geometry import Polygon
 
-from fabkit._util.arrays import check_positive
+from fabkit._util.arrays import check_positive, longest_run
 from fabkit.errors import GeometryError, InvalidInput
 from fabkit.fabrication.flat_parts import FlatPanel
 
@@ -336,17 +336,7 @@ class ThickOrigami:
         if not ok.any():
             raise GeometryError("no fold state keeps every fold line within its range "
                                 "|ρ| ≤ π − δ; lower min_angle")
-        # longest run of True
-        best, cur, start, best_start = 0, 0, 0, 0
-        for i, flag in enumerate(ok):
-            if flag:
-                if cur == 0:
-                    start = i
-                cur += 1
-                if cur > best:
-                    best, best_start = cur, start
-            else:
-                cur = 0
+        best_start, best = longest_run(ok)
         lo, hi = ts[best_start], ts[best_start + best - 1]
         # refine the ends by bisection on the fold-angle margin
         def margin(x: float) -> float:

@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from fabkit.errors import InvalidInput, format_ids
 
 __all__ = ["as_float_array", "check_finite", "check_indices", "check_positive", "check_shape",
-           "dot", "frozen", "norm", "readonly", "unit"]
+           "dot", "frozen", "longest_run", "norm", "readonly", "unit"]
 
 
 def frozen(a: ArrayLike, dtype: Any = np.float64) -> NDArray[Any]:
@@ -124,3 +124,20 @@ def check_positive(value: Any, name: str, unit: str = "", allow_zero: bool = Fal
         u = f" {unit}" if unit else ""
         raise InvalidInput(f"{name} must be {rel}{u}, got {value!r}")
     return v
+
+
+def longest_run(mask: ArrayLike) -> tuple[int, int]:
+    """(start, length) of the longest run of consecutive True in ``mask`` (the first
+    one on a tie); (0, 0) when there is none."""
+    m = np.asarray(mask, dtype=bool).ravel()
+    best, run, start, best_start = 0, 0, 0, 0
+    for i, good in enumerate(m.tolist()):
+        if good:
+            if run == 0:
+                start = i
+            run += 1
+            if run > best:
+                best, best_start = run, start
+        else:
+            run = 0
+    return best_start, best

@@ -54,7 +54,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import optimize
 
-from fabkit._util.arrays import as_float_array, check_positive
+from fabkit._util.arrays import as_float_array, check_positive, longest_run
 from fabkit._util.arrays import frozen as _ro
 from fabkit._util.arrays import unit as _unit
 from fabkit.errors import GeometryError, InvalidInput
@@ -273,16 +273,7 @@ class _Family:
         if not ok.any():
             return [], []
         # the longest run of consecutive good anchors; its middle
-        best, run, start, best_start = 0, 0, 0, 0
-        for i, good in enumerate([*ok.tolist(), False]):
-            if good:
-                if run == 0:
-                    start = i
-                run += 1
-                if run > best:
-                    best, best_start = run, start
-            else:
-                run = 0
+        best_start, best = longest_run(ok)
         mid = best_start + best // 2
         return [int(idx[mid])], [steps[mid]]
 
