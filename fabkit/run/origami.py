@@ -153,7 +153,7 @@ class _Export:
             write_step(dict(zip(names, flat)), od.path("flat.step"), schema=schema)
         frames = None if self.simulated else [float(t) for t in self.ts]
         if "fold" in fmts:
-            self.cm.save(od.path("crease.fold"), frames=None if self.simulated else list(self.ts))
+            self.cm.save(od.path("crease.fold"), frames=frames)
         if "3dm" in fmts:
             from fabkit.exporters.rhino import write_3dm
             write_3dm({"crease": self.cm, "sheets": self.sheets}, od.path("origami.3dm"),
