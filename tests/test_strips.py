@@ -21,7 +21,8 @@ from fabkit.errors import FabkitError, GeometryError, InvalidInput
 from fabkit.exporters.plots import plot_strips
 from fabkit.geometry.builtin import cylinder, plane, roof
 from fabkit.geometry.curves import SurfaceCurve
-from fabkit.strips import methods as SM
+from fabkit.strips import tangent as SM
+from fabkit.strips import trim_opt as TO
 from fabkit.strips.strip import Strip
 
 R = 500.0
@@ -467,7 +468,7 @@ def test_trim_jacobian_matches_finite_differences(roof_setup):
     k = len(p)
     nb = (np.asarray(cs[st.meta["neighbours"]["left"]].points),
           np.asarray(cs[st.meta["neighbours"]["right"]].points))
-    prob = SM._TrimProblem(s, p, lam, nb, (np.ones(k, bool), np.ones(k, bool)), A0, B0,
+    prob = TO._TrimProblem(s, p, lam, nb, (np.ones(k, bool), np.ones(k, bool)), A0, B0,
                           dict(S.DEFAULT_WEIGHTS))
     rng = np.random.default_rng(3)
     x = prob.x0 + rng.normal(scale=2.0, size=prob.x0.shape)

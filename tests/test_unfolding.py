@@ -561,7 +561,7 @@ def test_real_fold_files_develop_into_one_island(name: str) -> None:
 
 
 def test_pipeline_mesh_cylinder_geodesic_strips() -> None:
-    """Geodesic traced on the mesh cylinder, panels from fabkit.strips.methods, then unfolded."""
+    """Geodesic traced on the mesh cylinder, binormal panels, then unfolded."""
     from fabkit import strips
     from fabkit.geometry.builtin import cylinder
     R, a, w = 500.0, 0.3, 60.0

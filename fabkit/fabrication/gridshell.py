@@ -36,8 +36,8 @@ from fabkit.errors import InvalidInput
 from fabkit.fabrication.flat_parts import FlatPanel
 from fabkit.fabrication.unfolding import unfold
 from fabkit.geometry.curves import SurfaceCurve
+from fabkit.strips.binormal import binormal
 from fabkit.strips.mechanics import PanelCheck, check_panel, get_material
-from fabkit.strips.methods import binormal
 from fabkit.strips.strip import Strip
 
 __all__ = ["PlankPart", "crossings_csv", "hole_circles", "plank_parts", "split_plank",

@@ -27,7 +27,7 @@ def run_panels(job: Any, od: Any, stage: Any) -> tuple[dict[str, Any], list[Any]
     from fabkit.fabrication.marks import mark_strips
     from fabkit.run.design import design_panels
     from fabkit.strips.mechanics import get_material
-    from fabkit.strips.methods import evaluate
+    from fabkit.strips.strip import evaluate
     from fabkit.strips.trim import panel_coverage
 
     material = get_material(job.panels.material)

@@ -1,6 +1,7 @@
 """The strip model: a ruled panel surface sampled per ruling.
 
-A :class:`Strip` is what the strip methods (:mod:`fabkit.strips.methods`) produce and
+A :class:`Strip` is what the strip methods (:mod:`fabkit.strips.binormal`,
+:mod:`fabkit.strips.tangent`) produce and
 what unfolding, thickening and export consume. It is a value: arrays are
 read-only.
 

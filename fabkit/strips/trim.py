@@ -23,6 +23,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fabkit.geometry.surface import Location, Surface
+from fabkit.strips.binormal import binormal
+from fabkit.strips.checks import _diagnose
 from fabkit.strips.strip import ACROSS, Strip
 
 __all__ = ["clip_to_boundary", "extend_ends", "merge_close_rulings", "panel_coverage", "screen",
@@ -56,7 +58,6 @@ def clip_to_boundary(strip: Strip, surface: Surface) -> tuple[Strip | None, dict
     info : dict
         ``clipped_rulings``, ``removed_rulings`` and ``trimmed_area`` (length²).
     """
-    from fabkit.strips.methods import _diagnose
     c = np.asarray(strip.center)
     k = len(c)
     loc = surface.locate(c)
@@ -174,7 +175,6 @@ def extend_ends(strip: Strip, surface: Surface, *, reach: float = 0.75,
     the part that lies over the surface; those with nothing over it are left away.
     """
     from fabkit.patterns.metrics import end_on_boundary
-    from fabkit.strips.methods import _diagnose
     c = strip.curve
     if c is None or len(c) != len(strip) or len(strip) < 2:
         return strip
@@ -261,7 +261,6 @@ def merge_close_rulings(strip: Strip, rel: float = 1e-3, surface: Surface | None
         keep[-1], keep[-2] = True, False
     if keep.all():
         return strip, 0
-    from fabkit.strips.methods import _diagnose
     n = int((~keep).sum())
     out = replace(strip, center=strip.center[keep], left=strip.left[keep],
                   right=strip.right[keep], normals=strip.normals[keep],
@@ -299,7 +298,6 @@ def _extend(surface: Surface, strip: Strip, length: float, at_end: bool) -> Stri
     one end (a geodesic traced on from the end point along the end tangent), clipped at
     the boundary; None when the strip has no guiding curve."""
     from fabkit.patterns.pattern import _concat, reverse_curve
-    from fabkit.strips.methods import binormal
     c = strip.curve
     if c is None or strip.method != "binormal" or len(c) != len(strip):
         return None

@@ -4,7 +4,7 @@ Paper 1 (§3.1) optimises the trim points ``A_i``, ``B_i`` of each panel freely 
 "hopes not to lose too much developability"; on irregular meshes that free optimum
 put |K| back up by 30-70× over the trimmed tangent developables (jittered cylinder
 and paraboloid). Here the rulings of every panel stay the characteristic lines of
-its tangent planes (:func:`fabkit.strips.methods.smooth_conjugate`), so a panel
+its tangent planes (:func:`fabkit.strips.conjugate.smooth_conjugate`), so a panel
 ``c(s) + v·r(s)`` stays developable whatever its trim ``v(s)``; what is optimised is
 where each ruling ends: ``v_left``, ``v_right`` per ruling of every panel, in one
 sparse least-squares problem (:func:`scipy.optimize.least_squares`, ``trf`` with
@@ -22,8 +22,9 @@ sparse least-squares problem (:func:`scipy.optimize.least_squares`, ``trf`` with
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -32,6 +33,11 @@ from scipy.optimize import least_squares
 
 from fabkit._util.arrays import dot as _dot
 from fabkit._util.arrays import unit as _unit
+from fabkit.strips.polyline import _point_polyline
+from fabkit.strips.strip import ACROSS
+
+if TYPE_CHECKING:  # pragma: no cover
+    from fabkit.geometry.surface import Surface
 
 __all__ = ["TrimPlan", "optimise_trims"]
 
@@ -62,12 +68,6 @@ class TrimPlan:
     has: dict[float, NDArray[np.bool_]]
     neighbours: dict[float, int | None]
     polylines: dict[float, NDArray[np.float64] | None]
-
-
-def _closest_on_polyline(X: NDArray[np.float64], P: NDArray[np.float64],
-                         ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
-    from fabkit.strips.methods import _point_polyline
-    return _point_polyline(X, P)
 
 
 class SparseResiduals:
@@ -197,7 +197,7 @@ class _Joint(SparseResiduals):
                     wn = w["neighbour"]
                     free = ~has if P is not None else np.ones(k, bool)
                     if has.any() and P is not None:
-                        q, t, inside = _closest_on_polyline(X[has], P)
+                        q, t, inside = _point_polyline(X[has], P)
                         d = X[has] - q
                         M = np.broadcast_to(np.eye(3), (len(q), 3, 3)) \
                             - inside[:, None, None] * (t[:, :, None] * t[:, None, :])
@@ -286,3 +286,159 @@ def optimise_trims(plans: list[TrimPlan], weights: dict[str, float], max_nfev: i
               "weights": {key: weights[key] for key in ("neighbour", "seam", "smooth",
                                                         "regularise")}}
     return out, report
+
+
+class _TrimProblem(SparseResiduals):
+    """Least-squares problem of step 4 for one panel: variables A_i, B_i (6k values).
+
+    Residual blocks (all in model length units, multiplied by their weights):
+
+    * ``neighbour`` — ``A_i − q(A_i)`` with q the closest point of the neighbour
+      geodesic (its distance field; Jacobian ``I − t tᵀ`` inside a segment); where a
+      side has no neighbour, ``A_i − A_i⁰`` (the width trim);
+    * ``surface`` — signed distance of points sampled on the segment A_iB_i to Φ
+      (Φ's distance field linearised at the closest point: ``n·(P − q)``);
+    * ``geodesic`` — the guiding geodesic stays on its ruling at the same place,
+      ``c_i − (1−λ_i)A_i − λ_i B_i`` (the panel stays tangent to Φ along s_i);
+    * ``smooth`` — second differences of the trim curves;
+    * ``developable`` — planarity of each quad A_i B_i B_{i+1} A_{i+1}, the discrete
+      developability of the ruled strip (0 keeps the paper's formulation exactly,
+      which only "hopes not to lose too much developability");
+    * ``regularise`` — a small pull to the start positions.
+    """
+
+    def __init__(self, surface: Surface, center: NDArray[np.float64], lam: NDArray[np.float64],
+                 nbr: tuple[NDArray[np.float64] | None, NDArray[np.float64] | None],
+                 has_nbr: tuple[NDArray[np.bool_], NDArray[np.bool_]],
+                 A0: NDArray[np.float64], B0: NDArray[np.float64],
+                 weights: dict[str, float]) -> None:
+        self.surface = surface
+        self.c = center
+        self.lam = lam
+        self.nbr = nbr
+        self.has_nbr = has_nbr
+        self.k = k = len(center)
+        self.x0 = np.concatenate([A0.ravel(), B0.ravel()])
+        self.w = weights
+        self.fr = ACROSS
+        a = A0[1:] - A0[:-1]
+        b = B0[:-1] - A0[:-1]
+        n0 = np.linalg.norm(np.cross(a, b), axis=1) * np.maximum(np.linalg.norm(a, axis=1),
+                                                                  1e-300)
+        wref = float(np.median(np.linalg.norm(B0 - A0, axis=1)))
+        self.dev_scale = np.where(n0 > 0, wref / np.where(n0 > 0, n0, 1.0), 0.0)
+        self._key: bytes | None = None
+        self._val: tuple[NDArray[np.float64], sp.csr_matrix] | None = None
+        self.nvar = 6 * k
+
+    # index helpers
+    def _ia(self, i: NDArray[np.int64]) -> NDArray[np.int64]:
+        return 3 * i
+
+    def _ib(self, i: NDArray[np.int64]) -> NDArray[np.int64]:
+        return 3 * self.k + 3 * i
+
+    def evaluate(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], sp.csr_matrix]:
+        key = x.tobytes()
+        if key == self._key and self._val is not None:
+            return self._val
+        k = self.k
+        A = x[:3 * k].reshape(k, 3)
+        B = x[3 * k:].reshape(k, 3)
+        idx = np.arange(k)
+        res: list[NDArray[np.float64]] = []
+        rows: list[NDArray[np.int64]] = []
+        cols: list[NDArray[np.int64]] = []
+        vals: list[NDArray[np.float64]] = []
+        nrow = 0
+        eye = np.eye(3)
+
+        def block3(r3: NDArray[np.float64], col_bases: list[NDArray[np.int64]],
+                   mats: list[NDArray[np.float64]]) -> None:
+            """Add residual rows r3 (n, 3) with 3×3 Jacobian blocks at col_bases."""
+            nonlocal nrow
+            n = len(r3)
+            rb = nrow + 3 * np.arange(n)
+            for cb, M in zip(col_bases, mats):
+                M = np.broadcast_to(M, (n, 3, 3))
+                rows.append(np.broadcast_to(rb[:, None, None] + np.arange(3)[None, :, None],
+                                            (n, 3, 3)).ravel())
+                cols.append(np.broadcast_to(cb[:, None, None] + np.arange(3)[None, None, :],
+                                            (n, 3, 3)).ravel())
+                vals.append(M.ravel())
+            res.append(r3.ravel())
+            nrow += 3 * n
+
+        def block1(r1: NDArray[np.float64], col_bases: list[NDArray[np.int64]],
+                   grads: list[NDArray[np.float64]]) -> None:
+            """Add scalar residual rows r1 (n,) with 1×3 gradients at col_bases."""
+            nonlocal nrow
+            n = len(r1)
+            rb = nrow + np.arange(n)
+            for cb, g in zip(col_bases, grads):
+                rows.append(np.repeat(rb, 3))
+                cols.append((cb[:, None] + np.arange(3)[None, :]).ravel())
+                vals.append(np.asarray(g).reshape(n, 3).ravel())
+            res.append(r1)
+            nrow += n
+
+        w = self.w
+        # neighbour geodesics (distance fields of the single geodesics)
+        x0A = self.x0[:3 * k].reshape(k, 3)
+        x0B = self.x0[3 * k:].reshape(k, 3)
+        for X, X0, P, has, base in ((A, x0A, self.nbr[0], self.has_nbr[0], self._ia(idx)),
+                                    (B, x0B, self.nbr[1], self.has_nbr[1], self._ib(idx))):
+            if w["neighbour"] <= 0:
+                break
+            r3 = X - X0
+            M = np.broadcast_to(eye, (k, 3, 3)).copy()
+            if P is not None and has.any():
+                q, t, inside = _point_polyline(X[has], P)
+                r3[has] = X[has] - q
+                M[has] -= inside[:, None, None] * (t[:, :, None] * t[:, None, :])
+            block3(w["neighbour"] * r3, [base], [w["neighbour"] * M])
+        # design surface (distance field of Φ, point-to-tangent-plane)
+        if w["surface"] > 0:
+            f = self.fr
+            P = (A[:, None, :] * (1 - f)[None, :, None] + B[:, None, :] * f[None, :, None])
+            loc = self.surface.locate(P.reshape(-1, 3))
+            nrm = np.asarray(self.surface.face_normals)[loc.faces]
+            ws = w["surface"] / math.sqrt(len(f))
+            r1 = ws * _dot(nrm, P.reshape(-1, 3) - np.asarray(loc.points))
+            ii = np.repeat(idx, len(f))
+            ff = np.tile(f, k)
+            block1(r1, [self._ia(ii), self._ib(ii)],
+                   [ws * (1 - ff)[:, None] * nrm, ws * ff[:, None] * nrm])
+        # the guiding geodesic stays on its ruling
+        if w["geodesic"] > 0:
+            lam = self.lam
+            r3 = w["geodesic"] * (self.c - (1 - lam)[:, None] * A - lam[:, None] * B)
+            block3(r3, [self._ia(idx), self._ib(idx)],
+                   [-w["geodesic"] * (1 - lam)[:, None, None] * eye,
+                    -w["geodesic"] * lam[:, None, None] * eye])
+        # smooth trim curves
+        if w["smooth"] > 0 and k >= 3:
+            i = np.arange(1, k - 1)
+            for X, off in ((A, 0), (B, 3 * k)):
+                r3 = w["smooth"] * (X[i - 1] - 2 * X[i] + X[i + 1])
+                block3(r3, [off + 3 * (i - 1), off + 3 * i, off + 3 * (i + 1)],
+                       [w["smooth"] * eye, -2 * w["smooth"] * eye, w["smooth"] * eye])
+        # developability: planar quads A_i B_i B_{i+1} A_{i+1}
+        if w["developable"] > 0 and k >= 2:
+            i = np.arange(k - 1)
+            a = A[i + 1] - A[i]
+            b = B[i] - A[i]
+            c = B[i + 1] - A[i]
+            bxc, cxa, axb = np.cross(b, c), np.cross(c, a), np.cross(a, b)
+            sc = (w["developable"] * self.dev_scale)[:, None]
+            r1 = sc[:, 0] * _dot(a, bxc)
+            block1(r1, [self._ia(i), self._ia(i + 1), self._ib(i), self._ib(i + 1)],
+                   [-sc * (bxc + cxa + axb), sc * bxc, sc * cxa, sc * axb])
+        if w["regularise"] > 0:
+            r = w["regularise"] * (x - self.x0)
+            rows.append(nrow + np.arange(self.nvar))
+            cols.append(np.arange(self.nvar))
+            vals.append(np.full(self.nvar, w["regularise"]))
+            res.append(r)
+            nrow += self.nvar
+        return self._store(key, res, rows, cols, vals, nrow)

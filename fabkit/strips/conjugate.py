@@ -1,0 +1,191 @@
+"""Rulings conjugate to a curve's tangent (paper 1 §3.1, step 1): the characteristic lines
+of the surface's tangent planes along the curve, from a smoothed tangent-plane field or
+from the discrete / curvature-tensor estimates."""
+
+from __future__ import annotations
+
+import itertools
+from typing import TYPE_CHECKING, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from fabkit._util.arrays import check_positive
+from fabkit._util.arrays import dot as _dot
+from fabkit._util.arrays import unit as _unit
+from fabkit.errors import InvalidInput
+from fabkit.geometry.curvature import DirectionStatus
+from fabkit.strips.checks import _frame
+from fabkit.strips.polyline import _param
+from fabkit.strips.smoothing import local_polynomial
+
+if TYPE_CHECKING:  # pragma: no cover
+    from fabkit.geometry.curves import SurfaceCurve
+    from fabkit.geometry.surface import Surface
+
+
+#: Sources of the conjugate rulings of step 1 (see :func:`conjugate_rulings`;
+#: ``"smooth"`` is :func:`smooth_conjugate`).
+CONJUGATE = ("smooth", "discrete", "curvature")
+
+
+#: Default kernel width of :func:`smooth_conjugate`, in mean edge lengths of the mesh.
+CONJUGATE_BANDWIDTH = 2.0
+
+
+def smooth_conjugate(surface: Surface, curve: SurfaceCurve, bandwidth: float | None = None,
+                     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
+                                NDArray[np.float64], NDArray[np.bool_]]:
+    """Rulings of the tangent developable from a smoothed field of tangent planes.
+
+    The developable circumscribed to Φ along a curve ``c`` is the envelope of the
+    tangent planes ``n(s)·(x − c(s)) = 0``; its ruling through ``c(s)`` is their
+    characteristic line, direction ``n × n′`` — conjugate to the tangent, since
+    ``n′ = −S(T)`` (paper 1, §3.1). That line passes through ``c(s)`` exactly when
+    ``n·c′ = 0``, and then ``det(c′, r, r′) = 0``: the ruled surface ``c + v·r`` is
+    developable whatever the trim ``v(s)``. On an irregular mesh the normals at the
+    samples of a traced polyline are accurate to first order and ``n′`` is noise
+    (the discrete rulings of a jittered cylinder were off the generators by 7–11°), so
+    here
+
+    1. the curve points and the osculating-jet normals (Cazals & Pouget 2003) at the
+       samples are smoothed together by local-quadratic regression in arc length
+       (Gaussian kernel of standard deviation ``bandwidth``);
+    2. the normal is made orthogonal to the tangent ``t`` of the smoothed curve c̃
+       and unit;
+    3. the ruling is ``r = n × n′``, oriented so that ``r·B ≥ 0``; ``t`` and ``n′`` are
+       the second-order differences over the samples with which the panel's K is
+       measured (:meth:`Strip.gaussian_curvature`).
+
+    Samples in faces touching the boundary count 1/20 in the fits (a jet there rests
+    on half a neighbourhood), as in :func:`smooth_frame`; a piecewise geodesic is
+    smoothed piece by piece.
+
+    Parameters
+    ----------
+    surface : Surface
+    curve : SurfaceCurve
+        k ≥ 3 samples.
+    bandwidth : float, optional
+        Kernel width (model units); default :data:`CONJUGATE_BANDWIDTH` (2) × the mesh's mean
+        edge length.
+
+    Returns
+    -------
+    center : (k, 3) float64
+        The smoothed curve ``c̃`` (within O(h²κ) of the samples: the panel's centre line).
+    tangents, normals : (k, 3) float64
+        ``t`` and ``n`` (unit, ``n·t = 0``).
+    rulings : (k, 3) float64
+        Unit ``n × n′`` in the plane of ``t`` and ``B = t × n``.
+    defined : (k,) bool
+        False where ``|n′|`` is below 1e-8 per mean edge (Φ flat along the curve).
+    """
+    p = np.asarray(curve.points, dtype=np.float64)
+    k = len(p)
+    h = CONJUGATE_BANDWIDTH * float(surface.mean_edge_length) if bandwidth is None \
+        else check_positive(bandwidth, "bandwidth", surface.units)
+    _, N0, _ = _frame(curve)
+    at = surface.curvature(estimator="jet").at(curve.faces, curve.barycentric)
+    n = np.asarray(at.normals, dtype=np.float64)
+    n = np.where((_dot(n, N0) < 0)[:, None], -n, n)
+    s = _param(curve)
+    near = np.asarray(surface.is_boundary_vertex)[surface.faces[np.asarray(curve.faces)]]\
+        .any(axis=1)
+    trust = np.where(near & ~near.all(), 0.05, 1.0)
+    y = np.concatenate([p, n], axis=1)
+    val = np.empty_like(y)
+    cuts = sorted({0, k, *(int(b) for b in np.asarray(curve.breakpoints).ravel()
+                          if 0 < int(b) < k)})
+    for a, b in itertools.pairwise(cuts):
+        hi = min(b + 1, k)
+        val[a:hi] = (local_polynomial(s[a:hi], y[a:hi], h, trust[a:hi], degree=3)[0]
+                     if hi - a >= 5 else y[a:hi])
+    # The panel's K is measured with second-order differences over the samples
+    # (Strip.gaussian_curvature); the tangent and the derivative of the normal are the
+    # same differences of the smoothed fields, so that the panel c̃ + v·r is
+    # developable to the accuracy of that measurement (the fitted derivatives of the
+    # regression differ from the derivatives of its values by O(h²): |K| 100× larger
+    # at the ends on the roof of inspired_mesh).
+    c, N = val[:, :3], _unit(val[:, 3:])
+    u = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(c, axis=0), axis=1))])
+    if np.any(np.diff(u) <= 0):
+        u = s
+    order: Literal[1, 2] = 2 if k >= 3 else 1
+    # A polyline on a faceted mesh dips between its vertices (chord sagitta, h²/8R):
+    # its slope along N is noise of O(h/R) that would tilt the tangent plane of the
+    # panel (1.4° off the generators on a cylinder). Move the centre along N by
+    # δ = −∫ c̃′·N ds (zero mean) so that its tangent lies in the plane ⟂ N.
+    slope = _dot(np.gradient(c, u, axis=0, edge_order=order), N)
+    delta = np.concatenate([[0.0], np.cumsum(0.5 * (slope[1:] + slope[:-1]) * np.diff(u))])
+    delta = -(delta - delta.mean())
+    c = c + delta[:, None] * N
+    t = np.gradient(c, u, axis=0, edge_order=order)
+    t = _unit(t - _dot(t, N)[:, None] * N)
+    N1 = np.gradient(N, u, axis=0, edge_order=order)
+    r = np.cross(N, N1)
+    B = np.cross(t, N)
+    rate = np.linalg.norm(N1, axis=1)
+    scale = 1.0 / max(float(surface.mean_edge_length), 1e-300)
+    defined = (rate > 1e-8 * scale) & (np.linalg.norm(r, axis=1) > 1e-12) \
+        & np.all(np.isfinite(r), axis=1)
+    r = _unit(np.where(defined[:, None], r, B))
+    r = np.where((_dot(r, B) < 0)[:, None], -r, r)
+    return c, t, N, r, defined
+
+
+def conjugate_rulings(surface: Surface, curve: SurfaceCurve, method: str = "discrete",
+                      ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """Directions conjugate to the curve tangent: the rulings of the tangent developable.
+
+    Parameters
+    ----------
+    surface : Surface
+    curve : SurfaceCurve
+    method : {"smooth", "discrete", "curvature"}
+        ``"smooth"``: :func:`smooth_conjugate` (characteristic lines of the smoothed
+        tangent planes; needs k ≥ 3, else as ``"discrete"``).
+        ``"discrete"``: the intersection line of consecutive tangent planes,
+        ``r_i = n_{i−1} × n_{i+1}`` (one-sided at the ends), with ``n`` the smooth
+        surface normal at the samples — the characteristic line of the envelope of
+        tangent planes along the curve, which is conjugate to T (``n × n′ = −N × S(T)``).
+        ``"curvature"``: from the shape tensor S of :mod:`fabkit.geometry.curvature`
+        (Rusinkiewicz's estimator interpolated at the samples), ``U ∝ N × S(T)``, so
+        that ``II(T, U) = 0`` (:func:`fabkit.geometry.curvature.conjugate_direction`).
+
+    Returns
+    -------
+    rulings : (k, 3) float64
+        Unit directions in the tangent plane, oriented so that ``r · B ≥ 0``.
+    defined : (k,) bool
+        False where the conjugate direction is undefined (S(T) ≈ 0: the surface is
+        flat along T); those rulings are filled by interpolation.
+    """
+    if method not in CONJUGATE:
+        raise InvalidInput(f"conjugate must be one of {', '.join(CONJUGATE)}, got {method!r}")
+    T, N, B = _frame(curve)
+    p = np.asarray(curve.points, dtype=np.float64)
+    k = len(p)
+    if method == "smooth" and k >= 3:
+        _, _, _, r, defined = smooth_conjugate(surface, curve)
+        return r, defined
+    if method in ("discrete", "smooth"):
+        n = np.asarray(surface.normal_at(curve.faces, curve.barycentric))
+        lo = np.concatenate([[0], np.arange(k - 2), [k - 2]])
+        hi = np.concatenate([[1], np.arange(2, k), [k - 1]])
+        r = np.cross(n[lo], n[hi])
+        ds = np.linalg.norm(p[hi] - p[lo], axis=1)
+        rate = np.linalg.norm(r, axis=1) / np.where(ds > 0, ds, np.inf)  # ≈ |S(T)|
+    else:
+        at = surface.curvature().at(curve.faces, curve.barycentric)
+        conj = at.conjugate(T)
+        r = np.nan_to_num(np.asarray(conj.directions, dtype=np.float64))
+        rate = np.linalg.norm(np.einsum("kij,kj->ki", at.tensor, T), axis=1)
+        rate[np.asarray(conj.status) == DirectionStatus.FLAT] = 0.0
+    r = r - _dot(r, N)[:, None] * N
+    # flat along T (|S(T)| tiny compared with the mesh's resolution): undefined
+    scale = 1.0 / max(float(surface.mean_edge_length), 1e-300)
+    defined = (rate > 1e-8 * scale) & (np.linalg.norm(r, axis=1) > 1e-12)
+    r = _unit(r)
+    r = np.where((_dot(r, B) < 0)[:, None], -r, r)
+    return r, defined

@@ -1,0 +1,104 @@
+"""Closest points between rulings, points and polylines, and the curve parameter the
+tangent-developable steps interpolate over (paper 1 §3.1, steps 2–3)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from fabkit._util.arrays import dot as _dot
+
+if TYPE_CHECKING:  # pragma: no cover
+    from fabkit.geometry.curves import SurfaceCurve
+
+
+def _line_polyline(c: NDArray[np.float64], r: NDArray[np.float64], P: NDArray[np.float64],
+                   side: float, vmax: NDArray[np.float64] | float,
+                   ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+    """Closest points between ruling lines ``c_i + v·r_i`` and a polyline.
+
+    Only points with ``sign(v) == side`` and ``|v| ≤ vmax`` count. Returns, per
+    line, ``v`` of the closest point, the distance, and whether the closest point
+    on the polyline was clamped to one of its two end points.
+    """
+    k = len(c)
+    p0, d = P[:-1], np.diff(P, axis=0)
+    m = len(d)
+    vmax_a = np.broadcast_to(np.asarray(vmax, dtype=np.float64), (k,))
+    best_v = np.zeros(k)
+    best_d = np.full(k, np.inf)
+    best_end = np.zeros(k, bool)
+    chunk = max(1, 2_000_000 // max(m, 1))
+    cc = _dot(d, d)
+    for s0 in range(0, k, chunk):
+        sl = slice(s0, s0 + chunk)
+        w0 = c[sl, None, :] - p0[None, :, :]                        # (n, m, 3)
+        b = r[sl] @ d.T                                               # (n, m)
+        dd = np.einsum("nj,nmj->nm", r[sl], w0)
+        e = np.einsum("mj,nmj->nm", d, w0)
+        den = cc[None, :] - b * b
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = np.where(den > 1e-12 * cc[None, :], (e - dd * b) / den, 0.0)
+        s = np.clip(s, 0.0, 1.0)
+        v = s * b - dd
+        gap = w0 + v[..., None] * r[sl, None, :] - s[..., None] * d[None, :, :]
+        dist = np.linalg.norm(gap, axis=2)
+        ok = (np.sign(v) == side) & (np.abs(v) <= vmax_a[sl, None])
+        dist = np.where(ok, dist, np.inf)
+        j = np.argmin(dist, axis=1)
+        n = np.arange(len(j))
+        best_d[sl] = dist[n, j]
+        best_v[sl] = v[n, j]
+        best_end[sl] = ((j == 0) & (s[n, j] <= 0.0)) | ((j == m - 1) & (s[n, j] >= 1.0))
+    return best_v, best_d, best_end
+
+
+def _point_polyline(X: NDArray[np.float64], P: NDArray[np.float64],
+                    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+    """Closest points on a polyline: ``q`` (n, 3), unit segment direction (n, 3), and
+    whether ``q`` is inside its segment (not at a polyline vertex)."""
+    p0, d = P[:-1], np.diff(P, axis=0)
+    m = len(d)
+    cc = np.maximum(_dot(d, d), 1e-300)
+    q = np.empty_like(X)
+    t = np.empty_like(X)
+    inside = np.empty(len(X), bool)
+    chunk = max(1, 2_000_000 // max(m, 1))
+    for s0 in range(0, len(X), chunk):
+        x = X[s0:s0 + chunk]
+        w = x[:, None, :] - p0[None]
+        s = np.clip(np.einsum("nmj,mj->nm", w, d) / cc[None], 0.0, 1.0)
+        g = w - s[..., None] * d[None]
+        j = np.argmin(np.einsum("nmj,nmj->nm", g, g), axis=1)
+        n = np.arange(len(j))
+        sj = s[n, j]
+        q[s0:s0 + chunk] = p0[j] + sj[:, None] * d[j]
+        t[s0:s0 + chunk] = d[j] / np.sqrt(cc[j])[:, None]
+        inside[s0:s0 + chunk] = (sj > 0.0) & (sj < 1.0)
+    return q, t, inside
+
+
+def _side_of(p: NDArray[np.float64], B: NDArray[np.float64], P: NDArray[np.float64],
+             ) -> tuple[float, float]:
+    """Which side (+1 = +B, −1) a neighbour polyline is on, and its median distance."""
+    q, _, _ = _point_polyline(p, P)
+    off = _dot(q - p, B)
+    return (1.0 if float(np.median(off)) >= 0 else -1.0), float(np.median(np.abs(off)))
+
+
+def _fill(s: NDArray[np.float64], values: NDArray[np.float64],
+          ok: NDArray[np.bool_]) -> NDArray[np.float64]:
+    """Replace values where ``ok`` is False by linear interpolation over ``s`` (held
+    constant beyond the first/last good sample)."""
+    if ok.all():
+        return values
+    return np.interp(s, s[ok], values[ok])
+
+
+def _param(curve: SurfaceCurve) -> NDArray[np.float64]:
+    s = np.asarray(curve.arc_length, dtype=np.float64)
+    if np.any(np.diff(s) <= 0):
+        s = s + 1e-9 * (s[-1] + 1.0) * np.arange(len(s)) / max(len(s) - 1, 1)
+    return s

@@ -1,0 +1,423 @@
+"""Tangent-developable panels (paper 1 §3.1, Figs. 9–10): the developable surface
+circumscribed to the design surface along an even-indexed geodesic — rulings conjugate to
+the tangent, near-tangent rulings replaced by interpolation, trimmed at the odd neighbours
+and optimised (per panel, or all panels together in :mod:`fabkit.strips.trim_opt`)."""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import least_squares
+
+from fabkit._util.arrays import check_positive
+from fabkit._util.arrays import dot as _dot
+from fabkit._util.arrays import unit as _unit
+from fabkit.errors import GeometryError, InvalidInput
+from fabkit.strips.checks import _check_curve, _check_threshold, _check_width, _diagnose, _frame
+from fabkit.strips.conjugate import CONJUGATE, conjugate_rulings, smooth_conjugate
+from fabkit.strips.polyline import _fill, _line_polyline, _param, _point_polyline, _side_of
+from fabkit.strips.sampling import MAX_AUTO_RULINGS, _curves_of, _pieces, resample_for_panels
+from fabkit.strips.strip import (
+    Strip,
+    _deviation,
+)
+from fabkit.strips.trim_opt import TrimPlan, _TrimProblem, optimise_trims
+
+if TYPE_CHECKING:  # pragma: no cover
+    from fabkit.geometry.curves import SurfaceCurve
+    from fabkit.geometry.surface import Surface
+
+
+#: Default weights of the global optimisation of step 4 (see :func:`tangent_developable`).
+DEFAULT_WEIGHTS = {"neighbour": 1.0, "surface": 1.0, "geodesic": 1.0, "smooth": 1.0,
+                   "developable": 1.0, "regularise": 0.01, "seam": 1.0}
+
+
+#: Step-4 modes of :func:`tangent_developable` (``True`` is ``"trim"``).
+OPTIMIZE = ("trim", "free")
+
+
+def _check_weights(weights: dict[str, float] | None) -> dict[str, float]:
+    out = dict(DEFAULT_WEIGHTS)
+    for key, val in (weights or {}).items():
+        if key not in DEFAULT_WEIGHTS:
+            raise InvalidInput(f"unknown optimisation weight {key!r}; known weights: "
+                               f"{', '.join(DEFAULT_WEIGHTS)}")
+        out[key] = check_positive(val, f"weights[{key!r}]", allow_zero=True)
+    return out
+
+
+def tangent_developable(surface: Surface, curves: Any, width: float | None = None,
+                        threshold: float = math.radians(20.0), *, conjugate: str = "smooth",
+                        optimize: bool | str = True, weights: dict[str, float] | None = None,
+                        max_nfev: int = 50, spacing: float | str | None = "auto",
+                        split_at_breakpoints: bool = True) -> list[Strip]:
+    """Developable panels circumscribed to Φ along the even geodesics (paper 1, §3.1).
+
+    The four steps of the paper, for each geodesic ``s_i`` with even ``i``:
+
+    1. rulings ``U_i(x)`` conjugate to the tangent ``T_i(x)`` (see
+       :func:`conjugate_rulings`) — the tangent developable Ψ_i, tangent to Φ along s_i;
+    2. rulings enclosing less than ``threshold`` with ``T_i`` (or undefined, where Φ is
+       flat along T) are deleted and the holes filled by interpolating the ruling angle
+       in the (T, B) plane over arc length;
+    3. each ruling is trimmed at the points ``A_i(x)``, ``B_i(x)`` closest to the
+       neighbour geodesics ``s_{i−1}``, ``s_{i+1}`` (line-to-polyline closest points);
+       a side without a neighbour is trimmed at ``width/2`` from the curve, or, with
+       ``width=None``, mirrors the other side;
+    4. the trim points are optimised globally (:func:`scipy.optimize.least_squares`,
+       sparse Jacobian) so that the trim curves are smooth, on the neighbour geodesics
+       and meet their neighbours' (``optimize="trim"``, all panels in one problem,
+       rulings kept); or ``A_i``, ``B_i`` per panel, also pulling the ruling segments
+       onto Φ (``optimize="free"``, the paper's formulation, :class:`_TrimProblem`);
+       developability is reported before and after.
+
+    With ``conjugate="smooth"`` (default) step 1 takes the characteristic lines of the
+    smoothed tangent planes along the smoothed curve (:func:`smooth_conjugate`): the
+    panel is developable by construction wherever no ruling had to be deleted, on
+    irregular meshes too.
+
+    Beyond the paper: rulings that cross their neighbours inside the trimmed panel
+    (``Strip.singular_rulings``) are deleted and filled like the near-tangent ones
+    (up to six rounds); where the filled fan still turns too fast its turning rate is
+    limited so the edge of regression stays off the panel (``rate_limited_rulings``,
+    those rulings are then only nearly conjugate); step 4 keeps the quads planar
+    (weight ``developable``; 0 is the paper's formulation), and an optimum that would
+    fold rulings over each other is retried with a stronger pull to the start, or not
+    taken.
+
+    Parameters
+    ----------
+    surface : Surface
+        The design surface Φ.
+    curves : sequence of SurfaceCurve, or a Pattern (its ``.curves``)
+        The geodesics ``s_0, s_1, …`` in order across the pattern (neighbours adjacent).
+    width : float, optional
+        Panel width (model units) used where a curve has no neighbour on a side.
+        Required for a single curve.
+    threshold : float
+        Radians in (0, π/2); the paper's 20° by default.
+    conjugate : {"smooth", "discrete", "curvature"}
+        How step 1 gets conjugate directions (see :func:`conjugate_rulings`).
+    optimize : bool or {"trim", "free"}
+        Step 4. ``True`` / ``"trim"`` (default): the trims of all panels together, their
+        rulings kept (:func:`fabkit.strips.trim_opt.optimise_trims`: on the neighbour
+        geodesics, facing edges meeting across shared seams, smooth), so the panels stay
+        as developable as steps 1–3 made them; ``"free"``: the paper's per-panel
+        optimisation of ``A_i``, ``B_i`` (:class:`_TrimProblem`, which also pulls the
+        rulings onto Φ but puts |K| back up 30–70× on irregular meshes); ``False``: the
+        trimmed tangent developables of step 3.
+    weights : dict, optional
+        Weights of step 4 (keys of :data:`DEFAULT_WEIGHTS`).
+    max_nfev : int
+        Evaluation budget of the optimiser (it stops earlier at 1e-6 relative change).
+    spacing : float, "auto" or None
+        Resample each panel's guiding curve at this arc-length step first
+        (:func:`resample_for_panels`): traced geodesics have a sample at every edge crossing, and
+        finite differences over very close samples make the panel's measured K noisy.
+        ``"auto"`` is half the mean edge length of ``surface`` (at most
+        :data:`MAX_AUTO_RULINGS` rulings per panel); ``None`` keeps the samples as given.
+    split_at_breakpoints : bool
+        A piecewise geodesic (``curve.breakpoints``, e.g. from the evolution method)
+        gets one panel per geodesic piece: at a breakpoint the tangent, and with it the
+        conjugate rulings, jump, and a panel across it would not unfold straight.
+
+    Returns
+    -------
+    list of Strip
+        One panel per even-indexed curve ``s_0, s_2, s_4, …`` (per geodesic piece of
+        it with ``split_at_breakpoints``) in that order (ids ``S0, S1, …``;
+        ``meta["curve_index"]`` is the curve's index ``i``, ``meta["piece"]`` the
+        piece). Each panel
+        covers the band between its odd neighbours, so the odd curves carry no panel:
+        they are the seams where neighbouring panels meet. ``meta`` also holds
+        ``gaussian``/``abs_gaussian_max`` (after step 4), ``developability`` (before /
+        after), ``deleted_rulings``, ``trim`` per side, ``fit`` (``neighbour_distance_max``
+        and ``deviation_max`` before and after step 4), ``deviation_max``/``deviation_mean``
+        of the final panel and the optimiser's report (``optimization``).
+
+    Raises
+    ------
+    InvalidInput
+        ``width`` ≤ 0, ``threshold`` outside (0°, 90°), a curve with < 2 points, no
+        curves, a single curve without ``width``, unknown ``conjugate`` or weights.
+    GeometryError
+        Both neighbours of a curve lie on the same side of it (curves out of order).
+    """
+    cs = _curves_of(curves)
+    if not cs:
+        raise InvalidInput("curves must hold at least one curve, got none")
+    for j, c in enumerate(cs):
+        _check_curve(c, f"curves[{j}]")
+    thr = _check_threshold(threshold)
+    w = None if width is None else _check_width(width, surface.units)
+    if conjugate not in CONJUGATE:
+        raise InvalidInput(f"conjugate must be one of {', '.join(CONJUGATE)}, got {conjugate!r}")
+    wts = _check_weights(weights)
+    auto = isinstance(spacing, str)
+    if auto:
+        if spacing != "auto":
+            raise InvalidInput(f"spacing must be a length > 0, 'auto' or None, got {spacing!r}")
+        spacing = 0.5 * float(surface.mean_edge_length)
+    h = None if spacing is None else check_positive(spacing, "spacing", surface.units)
+    if len(cs) == 1 and w is None:
+        raise InvalidInput("width is needed for a single curve (it has no neighbours to trim "
+                           "at); pass width=... in model units")
+    nfev = int(max_nfev)
+    if nfev < 1:
+        raise InvalidInput(f"max_nfev must be >= 1, got {max_nfev!r}")
+    mode = _check_optimize(optimize)
+    out: list[Strip] = []
+    plans: list[TrimPlan] = []
+    for i in range(0, len(cs), 2):
+        pieces = _pieces(cs[i]) if split_at_breakpoints else [cs[i]]
+        for j, piece in enumerate(pieces):
+            hp = max(h, piece.length / MAX_AUTO_RULINGS) if (h is not None and auto) else h
+            guide = resample_for_panels(surface, piece, hp) if hp is not None else piece
+            st, plan = _tangent_developable_one(surface, cs, i, guide, w, thr, conjugate, mode,
+                                                wts, nfev, f"S{len(out)}")
+            st.meta["piece"] = j
+            out.append(st)
+            plans.append(plan)
+    if mode == "trim":
+        trims, report = optimise_trims(plans, wts, nfev)
+        out = [_retrimmed(surface, st, pl, v, report) for st, pl, v in zip(out, plans, trims)]
+    for st in out:
+        st.meta.pop("_has", None)
+        st.meta.pop("_nb", None)
+    return out
+
+
+def _check_optimize(optimize: Any) -> str | None:
+    if optimize is True:
+        return "trim"
+    if optimize is False or optimize is None:
+        return None
+    if optimize in OPTIMIZE:
+        return str(optimize)
+    raise InvalidInput(f"optimize must be True, False or one of {', '.join(OPTIMIZE)}, got "
+                       f"{optimize!r}")
+
+
+def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: SurfaceCurve,
+                             width: float | None, thr: float, conjugate: str,
+                             optimize: str | None, weights: dict[str, float], max_nfev: int,
+                             sid: str) -> tuple[Strip, TrimPlan]:
+    T, N, B = _frame(curve)
+    p = np.asarray(curve.points, dtype=np.float64)
+    k = len(p)
+    s = _param(curve)
+    # step 1: conjugate rulings
+    if conjugate == "smooth" and k >= 3:
+        # the panel is tangent to the smoothed planes along the smoothed curve, which
+        # lies on each ruling: developable by construction (see smooth_conjugate)
+        p, T, N, r, defined = smooth_conjugate(surface, curve)
+        B = np.cross(T, N)
+    else:
+        r, defined = conjugate_rulings(surface, curve, conjugate)
+    # step 2: delete near-tangent rulings, interpolate the angle in the (T, B) plane
+    theta = np.arctan2(_dot(r, B), _dot(r, T))  # in [0, π] since r·B ≥ 0
+    enclosed = np.minimum(theta, np.pi - theta)
+    keep = defined & (enclosed >= thr)
+    n_threshold = int((~keep).sum())
+    # step 3: trim at the neighbours
+    sides: dict[float, int] = {}
+    spacing: dict[float, float] = {}
+    for j in (i - 1, i + 1):
+        if 0 <= j < len(cs):
+            sign, h = _side_of(p, B, np.asarray(cs[j].points))
+            if sign in sides:
+                raise GeometryError(
+                    f"curves {sides[sign]} and {j}, both neighbours of curve {i}, lie on the same "
+                    f"side of it; give the curves in order across the pattern", ids=[i, j],
+                    kind="curves")
+            sides[sign], spacing[sign] = j, h
+    # Rulings that still cross their neighbours inside the trimmed panel (an edge of
+    # regression through it, the "weird" rulings of §3.1) are deleted and filled too.
+    n_singular = 0
+    for _ in range(6):
+        theta_f = _fill(s, theta, keep) if keep.any() else np.full(k, np.pi / 2)
+        r = np.cos(theta_f)[:, None] * T + np.sin(theta_f)[:, None] * B
+        v, has, trim = _trim(p, r, s, cs, sides, spacing, width, thr, i)
+        sing = Strip(p, p + v[1.0][:, None] * r, p + v[-1.0][:, None] * r, N,
+                     id=sid).singular_rulings() & keep
+        if not sing.any() or int((keep & ~sing).sum()) < 2:
+            break
+        keep &= ~sing
+        n_singular += int(sing.sum())
+    # Still folding (a fan of filled rulings turning too fast): limit the turning rate
+    # so that the edge of regression stays outside the trimmed panel.
+    n_limited = 0
+    for alpha in (0.9, 0.7, 0.5):
+        sing = Strip(p, p + v[1.0][:, None] * r, p + v[-1.0][:, None] * r, N,
+                     id=sid).singular_rulings()
+        if not sing.any():
+            break
+        limited = _limit_turning(s, theta_f, v[1.0], v[-1.0], alpha)
+        n_limited = int(np.sum(np.abs(limited - theta_f) > 1e-12))
+        theta_f = limited
+        r = np.cos(theta_f)[:, None] * T + np.sin(theta_f)[:, None] * B
+        v, has, trim = _trim(p, r, s, cs, sides, spacing, width, thr, i)
+    A0 = p + v[1.0][:, None] * r
+    B0 = p + v[-1.0][:, None] * r
+    lam = v[1.0] / (v[1.0] - v[-1.0])
+    before = Strip(p, A0, B0, N, id=sid)
+    Kb = np.abs(before.gaussian_extreme())
+    meta: dict[str, Any] = {
+        "curve_index": i, "width": width, "threshold": thr, "conjugate": conjugate,
+        "neighbours": {"left": sides.get(1.0), "right": sides.get(-1.0)},
+        "trim": {"left": trim[1.0], "right": trim[-1.0]},
+        "deleted_rulings": int((~keep).sum()), "deleted_mask": ~keep,
+        "deleted_by_threshold": n_threshold, "deleted_singular": n_singular,
+        "rate_limited_rulings": n_limited,
+    }
+    nb = (np.asarray(cs[sides[1.0]].points) if 1.0 in sides else None,
+          np.asarray(cs[sides[-1.0]].points) if -1.0 in sides else None)
+    fit_before = {"neighbour_distance_max": _nbr_dist(A0, B0, nb, has),
+                  "deviation_max": _deviation(surface, before)[0]}
+    A, Bt = A0, B0
+    # Where rulings were deleted (near-tangent, undefined or folding) or rate-limited,
+    # the filled fan is no longer developable: that panel gets the paper's free step 4
+    # (its quads made planar) before the joint trim, which then keeps its new rulings.
+    filled = bool((~keep).any() or n_limited > 0)
+    meta["free_step"] = optimize == "free" or (optimize == "trim" and filled)
+    if meta["free_step"]:
+        # If the optimum folds rulings over each other where the start did not, retry
+        # with a stronger pull to the start; keep the start if that does not help.
+        n0 = int(before.singular_rulings().sum())
+        wts = dict(weights)
+        for attempt in range(3):
+            prob = _TrimProblem(surface, p, lam, nb, (has[1.0], has[-1.0]), A0, B0, wts)
+            sol = least_squares(prob.fun, prob.x0, jac=prob.jac, method="trf",
+                                tr_solver="lsmr", x_scale=1.0, max_nfev=max_nfev, ftol=1e-6,
+                                xtol=1e-8, gtol=1e-8)
+            A = sol.x[:3 * k].reshape(k, 3)
+            Bt = sol.x[3 * k:].reshape(k, 3)
+            r0 = prob.fun(prob.x0)
+            meta["optimization"] = {
+                "success": bool(sol.success), "status": int(sol.status),
+                "nfev": int(sol.nfev), "cost_initial": float(0.5 * r0 @ r0),
+                "cost_final": float(sol.cost), "message": str(sol.message), "weights": wts,
+                "attempts": attempt + 1, "kept_start": False}
+            if int(Strip(p, A, Bt, N).singular_rulings().sum()) <= n0:
+                break
+            wts = {**wts, "regularise": max(10 * wts["regularise"], 0.1)}
+        else:
+            A, Bt = A0, B0
+            meta["optimization"]["kept_start"] = True
+    if optimize == "trim" and meta["free_step"]:
+        meta["optimization_free"] = meta.pop("optimization")
+        rr = _unit(A - Bt)
+        q = Bt + _dot(p - Bt, rr)[:, None] * rr       # the curve point on each new ruling
+        plan = TrimPlan(q, rr, N, {1.0: _dot(A - q, rr), -1.0: _dot(Bt - q, rr)}, has,
+                        {1.0: sides.get(1.0), -1.0: sides.get(-1.0)}, {1.0: nb[0], -1.0: nb[1]})
+    else:
+        plan = TrimPlan(p, r, N, v, has, {1.0: sides.get(1.0), -1.0: sides.get(-1.0)},
+                        {1.0: nb[0], -1.0: nb[1]})
+    strip = Strip(p, A, Bt, N, id=sid, method="tangent-developable", surface=surface,
+                  curve=curve, meta=meta)
+    _diagnose(strip, surface)
+    Ka = np.abs(strip.gaussian_extreme())
+    meta["developability"] = {
+        "before": {"abs_gaussian_max": float(Kb.max()), "abs_gaussian_mean": float(Kb.mean())},
+        "after": {"abs_gaussian_max": float(Ka.max()), "abs_gaussian_mean": float(Ka.mean())}}
+    meta["fit"] = {"before": fit_before,
+                   "after": {"neighbour_distance_max": _nbr_dist(A, Bt, nb, has),
+                             "deviation_max": strip.meta["deviation_max"]}}
+    meta["_has"], meta["_nb"] = has, nb
+    return strip, plan
+
+
+def _retrimmed(surface: Surface, st: Strip, plan: TrimPlan, v: dict[float, Any],
+               report: dict[str, Any]) -> Strip:
+    """The panel with the trims of the joint step 4 (same rulings)."""
+    meta = {key: val for key, val in st.meta.items() if not key.startswith("_")}
+    has, nb = st.meta["_has"], st.meta["_nb"]
+    p, r = plan.center, plan.rulings
+    A, Bt = p + v[1.0][:, None] * r, p + v[-1.0][:, None] * r
+    out = Strip(p, A, Bt, plan.normals, id=st.id, method=st.method, surface=surface,
+                curve=st.curve, meta=meta)
+    _diagnose(out, surface)
+    Ka = np.abs(out.gaussian_extreme())
+    meta["developability"]["after"] = {"abs_gaussian_max": float(Ka.max()),
+                                       "abs_gaussian_mean": float(Ka.mean())}
+    meta["fit"]["after"] = {"neighbour_distance_max": _nbr_dist(A, Bt, nb, has),
+                            "deviation_max": out.meta["deviation_max"]}
+    meta["optimization"] = report
+    return out
+
+
+def _limit_turning(s: NDArray[np.float64], theta: NDArray[np.float64],
+                   v_left: NDArray[np.float64], v_right: NDArray[np.float64],
+                   alpha: float) -> NDArray[np.float64]:
+    """Rate-limit the ruling angle θ(s) in the (T, B) frame so rulings do not cross.
+
+    For rulings ``r = cos θ T + sin θ B`` along a geodesic, the normal component of
+    ``x_s × x_v`` is ``v θ′ − sin θ``: the panel is regular over ``v ∈ [v_right,
+    v_left]`` while ``−sin θ / |v_right| < θ′ < sin θ / v_left``. A forward and a
+    backward pass clamp each step to ``alpha`` times those bounds.
+    """
+    th = np.array(theta, dtype=np.float64)
+    ds = np.diff(s)
+    up = alpha / np.maximum(np.abs(v_left), 1e-300)
+    dn = alpha / np.maximum(np.abs(v_right), 1e-300)
+    for i in range(len(th) - 1):  # forward: θ_{i+1} − θ_i within the bounds at i
+        sn = max(math.sin(th[i]), 1e-6) * ds[i]
+        th[i + 1] = min(max(th[i + 1], th[i] - dn[i] * sn), th[i] + up[i] * sn)
+    for i in range(len(th) - 2, -1, -1):  # backward: the same bounds at i + 1
+        sn = max(math.sin(th[i + 1]), 1e-6) * ds[i]
+        th[i] = min(max(th[i], th[i + 1] - up[i + 1] * sn), th[i + 1] + dn[i + 1] * sn)
+    return np.clip(th, 1e-3, np.pi - 1e-3)
+
+
+def _trim(p: NDArray[np.float64], r: NDArray[np.float64], s: NDArray[np.float64],
+          cs: list[Any], sides: dict[float, int], spacing: dict[float, float],
+          width: float | None, thr: float, i: int,
+          ) -> tuple[dict[float, NDArray[np.float64]], dict[float, NDArray[np.bool_]],
+                     dict[float, str]]:
+    """Step 3: ruling parameters ``v`` of the trim points on the left (+1) and right (−1).
+
+    At the point of each ruling closest to the neighbour geodesic on that side; where a
+    ruling does not reach it (beyond its ends, or passing far from it) ``v`` is
+    interpolated along the curve; a side without neighbour is trimmed at ``width/2`` or
+    mirrors the other side.
+    """
+    k = len(p)
+    v: dict[float, NDArray[np.float64]] = {}
+    has: dict[float, NDArray[np.bool_]] = {}
+    trim: dict[float, str] = {}
+    for sign in (1.0, -1.0):
+        if sign in sides:
+            P = np.asarray(cs[sides[sign]].points, dtype=np.float64)
+            vmax = 2.0 * spacing[sign] / math.sin(thr) + 1e-12
+            vv, dist, at_end = _line_polyline(p, r, P, sign, vmax)
+            ok = np.isfinite(dist) & (dist <= 0.5 * np.abs(vv)) \
+                & ~(at_end & (dist > 1e-3 * np.abs(vv)))
+            if ok.any():
+                v[sign], has[sign], trim[sign] = _fill(s, vv, ok), ok, "neighbour"
+                continue
+        has[sign] = np.zeros(k, bool)
+        if width is not None:
+            v[sign], trim[sign] = np.full(k, sign * 0.5 * width), "width"
+    for sign in (1.0, -1.0):
+        if sign not in v:
+            if -sign not in v:
+                raise GeometryError(f"curve {i}: no neighbour geodesic is reached by the rulings "
+                                    "and no width was given; pass width=...", ids=[i],
+                                    kind="curves")
+            v[sign], trim[sign] = -v[-sign], "mirror"
+    return v, has, trim
+
+
+def _nbr_dist(A: NDArray[np.float64], B: NDArray[np.float64],
+              nb: tuple[NDArray[np.float64] | None, NDArray[np.float64] | None],
+              has: dict[float, NDArray[np.bool_]]) -> float:
+    out = 0.0
+    for X, P, m in ((A, nb[0], has[1.0]), (B, nb[1], has[-1.0])):
+        if P is not None and m.any():
+            q, _, _ = _point_polyline(X[m], P)
+            out = max(out, float(np.linalg.norm(X[m] - q, axis=1).max()))
+    return out
