@@ -389,7 +389,7 @@ def evolve_covering(surface: Surface, width: float, *, tolerance: float = 0.07,
     InvalidInput
         As :func:`fabkit.patterns.evolve` (width too large, …).
     """
-    from fabkit.patterns.segmentation import sub_surface
+    from fabkit.patterns.patches import sub_surface
     first = _solve(lambda: evolve(surface, source=source, width=width, tolerance=tolerance,
                                   max_curves=max_curves), surface)
     curves = list(first.curves)
