@@ -33,8 +33,8 @@ from fabkit.errors import GeometryError, InvalidInput, format_ids
 
 if TYPE_CHECKING:  # pragma: no cover
     from fabkit.origami.conditions import ConditionReport
+    from fabkit.origami.fold_path import FoldPath
     from fabkit.origami.kinematics import ClosureReport, Motion
-    from fabkit.origami.simulate import FoldPath
 
 __all__ = ["ASSIGNMENTS", "FOLD_EDGES", "CreaseMesh", "VertexStar", "check_t"]
 

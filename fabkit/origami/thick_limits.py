@@ -97,7 +97,7 @@ def thick_violations(mesh: CreaseMesh, limits: ThickPanels) -> dict[str, list[in
         set-back layer (either side) has no area left; ``"collision"``: a pair of
         crossing facets. Empty lists when the state is buildable.
     """
-    from fabkit.origami.simulate import _Collider
+    from fabkit.origami.collider import _Collider
     rho = mesh.reference_fold_angles
     fold = mesh.fold_edges
     out: dict[str, list[int]] = {"fold_angle": [], "facet_size": [], "collision": []}
