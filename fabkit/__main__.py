@@ -2,10 +2,11 @@
 
 import sys
 
-# the SIGTERM handler goes in before the heavy imports, so a SIGTERM at any point unwinds
+# the SIGTERM handler goes in before the heavy imports, so a SIGTERM at any point unwinds;
+# main() forks the supervisor, and the run (its child) starts the watchdog
 from fabkit.run import signals
 
-signals.install(watchdog=True)
+signals.install()
 
 try:
     from fabkit.run.cli import main

@@ -15,13 +15,15 @@ import secrets
 import shutil
 import signal
 import tempfile
+import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path, PurePosixPath
 from typing import IO, Any
 
+from fabkit._util.supervise import notify
 from fabkit.errors import ExportError
 
-__all__ = ["OutputDir", "atomic_write", "set_lock_wait", "sha256_file"]
+__all__ = ["OutputDir", "atomic_write", "recover_folder", "set_lock_wait", "sha256_file"]
 
 
 def _check_parent(path: Path) -> None:
@@ -217,12 +219,14 @@ class OutputDir:
                                   f"{exc.strerror}") from None
         try:
             self._lock()
+            notify("C" if self._created else "R", self.root)  # the supervisor recovers it
             self._recover()
             self.old = self._read_manifest()
             self._check_claims(claims)
             # the name first, so that an interrupt right after mkdir knows what to remove
             self._stage = self.root / f"{_HIDDEN}-stage-{secrets.token_hex(6)}"
             try:
+                notify("S", self._stage)  # before it exists: a kill right after leaves none
                 os.mkdir(self._stage, 0o700)
                 self.staging = self._stage
             except OSError as exc:
@@ -277,29 +281,7 @@ class OutputDir:
 
     def _recover(self) -> None:
         """Under the lock: undo or finish what a killed run left (staging, moved-aside)."""
-        done = _txn_of(self.root / self.MANIFEST)
-        for p in sorted(self.root.glob(_HIDDEN + "-old-*")):
-            tok = p.name[len(_HIDDEN + "-old-"):]
-            if p.is_symlink() or not p.is_dir():
-                continue
-            if tok != done:  # its commit never finished: the previous run goes back
-                pending = _manifest_entries(p / ".pending")
-                for rel in pending:
-                    q = self.root / rel
-                    if _no_link_inside(self.root, rel) and q.is_file() and not q.is_symlink():
-                        q.unlink()
-                for src in sorted(x for x in p.rglob("*") if not x.is_dir()):
-                    rel = src.relative_to(p).as_posix()
-                    if rel == ".pending":
-                        continue
-                    dst = self.root / rel
-                    if _no_link_inside(self.root, rel) and not os.path.lexists(dst):
-                        dst.parent.mkdir(parents=True, exist_ok=True)
-                        os.replace(src, dst)
-            shutil.rmtree(p, ignore_errors=True)
-        for p in self.root.glob(_HIDDEN + "-stage-*"):
-            if not p.is_symlink():
-                shutil.rmtree(p, ignore_errors=True)
+        _recover_root(self.root)
 
     def _check_claims(self, claims: Sequence[str]) -> None:
         mine = {r.split("/")[0] for r in self.old}
@@ -357,6 +339,7 @@ class OutputDir:
         placed: list[str] = []
         made: list[Path] = []
         _COMMITTING[0] += 1
+        notify("B")  # the supervisor lets the commit end before it kills this process
         try:
             try:
                 aside.mkdir()
@@ -405,8 +388,10 @@ class OutputDir:
                     with contextlib.suppress(OSError):
                         (self.root / d).rmdir()
             shutil.rmtree(self.staging, ignore_errors=True)
+            notify("s", self.staging)
         finally:
             _COMMITTING[0] -= 1
+            notify("E")
             signal.pthread_sigmask(signal.SIG_SETMASK, old_sigs)
         self._created = False
         self._release()
@@ -431,6 +416,7 @@ class OutputDir:
         """Drop everything staged; the folder stays as it was."""
         if self.staging != self.root:
             shutil.rmtree(self.staging, ignore_errors=True)
+            notify("s", self.staging)
         self._release()
 
     def __enter__(self) -> OutputDir:
@@ -445,6 +431,64 @@ class OutputDir:
                 raise
         else:
             self.abort()
+
+
+def _recover_root(root: Path) -> None:
+    """Under the lock: undo or finish what a killed run left (staging, moved-aside)."""
+    done = _txn_of(root / OutputDir.MANIFEST)
+    for p in sorted(root.glob(_HIDDEN + "-old-*")):
+        tok = p.name[len(_HIDDEN + "-old-"):]
+        if p.is_symlink() or not p.is_dir():
+            continue
+        if tok != done:  # its commit never finished: the previous run goes back
+            pending = _manifest_entries(p / ".pending")
+            for rel in pending:
+                q = root / rel
+                if _no_link_inside(root, rel) and q.is_file() and not q.is_symlink():
+                    q.unlink()
+            for src in sorted(x for x in p.rglob("*") if not x.is_dir()):
+                rel = src.relative_to(p).as_posix()
+                if rel == ".pending":
+                    continue
+                dst = root / rel
+                if _no_link_inside(root, rel) and not os.path.lexists(dst):
+                    dst.parent.mkdir(parents=True, exist_ok=True)
+                    os.replace(src, dst)
+        shutil.rmtree(p, ignore_errors=True)
+    for p in root.glob(_HIDDEN + "-stage-*"):
+        if not p.is_symlink():
+            shutil.rmtree(p, ignore_errors=True)
+
+
+def recover_folder(root: Path, created: bool = False, wait: float = 0.0) -> bool:
+    """Recover output folder ``root`` after its writer was killed (the supervisor calls
+    this): under its lock (tried for ``wait`` seconds), remove stale staging and undo or
+    finish a cut commit, as the next run into it would; remove ``root`` itself when the
+    killed run ``created`` it and it is empty. Return whether the lock was had."""
+    try:
+        fd = os.open(root, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW)
+    except OSError:
+        return False
+    try:
+        until = time.monotonic() + wait
+        while True:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if time.monotonic() >= until:
+                    return False
+                time.sleep(0.01)
+            except OSError:
+                return False
+        with contextlib.suppress(OSError):
+            _recover_root(root)
+        if created:
+            with contextlib.suppress(OSError):
+                root.rmdir()  # only if empty
+        return True
+    finally:
+        os.close(fd)
 
 
 def _short(p: Any, n: int = 120) -> str:

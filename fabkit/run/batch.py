@@ -187,6 +187,9 @@ def run_batch(jobs: Sequence[Job], out: str | os.PathLike[str], workers: int = 2
             if progress:
                 progress(r)
     else:
+        from fabkit._util.supervise import notify
+        for _, folder in payload:  # a killed worker's folder is recovered by the supervisor
+            notify("R" if os.path.lexists(folder) else "C", folder)
         ctx = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx,
                                  initializer=_worker_init, initargs=(os.getpid(),)) as pool:

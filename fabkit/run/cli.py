@@ -188,6 +188,13 @@ def _exit_now(code: int) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit code."""
     as_program = argv is None  # the process is the fabkit program, not a library caller
+    if as_program:
+        # the work runs in a child process; this one stays idle to honour SIGTERM within
+        # a second even while the child sits in a compiled call holding the GIL
+        from fabkit._util.supervise import supervise
+        code = supervise()
+        if code is not None:
+            _exit_now(code)
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     signals.install(watchdog=as_program)

@@ -124,6 +124,8 @@ def mark_reported() -> None:
     """The command printed its ``error: interrupted`` line (the watchdog prints none)."""
     global _REPORTED
     _REPORTED = True
+    from fabkit._util.supervise import notify
+    notify("M")  # the supervisor prints no second line
 
 
 def terminated() -> bool:

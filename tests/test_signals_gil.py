@@ -1,0 +1,118 @@
+"""SIGTERM is honoured within a second even while the run sits in a C call that holds
+the GIL (issue 27): the ``fabkit`` program is an idle supervisor and the run is its
+child (fabkit._util.supervise)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from fabkit._util.fileio import OutputDir
+
+# The run, stalled right after its output folder (lock, staging) is made, in a C loop
+# that holds the GIL and never checks for signals -- as a potpourri3d / OCP call does:
+# no Python handler nor watchdog thread of that process can run until it returns.
+_STALLED = r"""
+import collections, itertools, os, sys
+from fabkit._util import fileio
+_init = fileio.OutputDir.__init__
+def init(self, *a, **k):
+    _init(self, *a, **k)
+    with open(os.environ["STALL_MARK"] + ".tmp", "w") as f:
+        f.write(str(os.getpid()))
+    os.replace(os.environ["STALL_MARK"] + ".tmp", os.environ["STALL_MARK"])
+    collections.deque(itertools.repeat(None, 10**13), maxlen=0)
+fileio.OutputDir.__init__ = init
+from fabkit.run import cli
+sys.exit(cli.main())
+"""
+
+#: the promise is 1 s; 0.5 s more for scheduling noise on a loaded 2-core machine
+LIMIT = 1.5
+
+
+def _tree(root: Path) -> dict[str, bytes]:
+    """Every file under ``root`` (hidden ones too) with its bytes; folders as None."""
+    out: dict[str, bytes] = {}
+    for p in sorted(root.rglob("*")):
+        out[p.relative_to(root).as_posix()] = b"<dir>" if p.is_dir() else p.read_bytes()
+    return out
+
+
+def _previous_run(out: Path) -> None:
+    with OutputDir(out) as od:
+        od.path("report.json").write_text('{"previous": true}\n')
+        od.path("sheets/a.svg").write_text("<svg/>\n")
+    (out / "mine.txt").write_text("the user's own file\n")
+
+
+def _stalled_run(tmp_path: Path, out: Path, **env: str) -> tuple[subprocess.Popen[str], int]:
+    mark = tmp_path / "stalled"
+    proc = subprocess.Popen([sys.executable, "-c", _STALLED, "demo", "--quiet", "--out",
+                             str(out)], env={**os.environ, "STALL_MARK": str(mark), **env},
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    deadline = time.monotonic() + 60
+    while not mark.exists():
+        if proc.poll() is not None or time.monotonic() > deadline:
+            proc.kill()
+            pytest.fail(f"the run never reached its stall: {proc.communicate()}")
+        time.sleep(0.01)
+    time.sleep(0.1)  # inside the C loop
+    return proc, int(mark.read_text())
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+def test_sigterm_ends_a_run_stalled_in_c_holding_the_gil(tmp_path):
+    out = tmp_path / "out"
+    _previous_run(out)
+    before = _tree(out)
+    proc, child = _stalled_run(tmp_path, out)
+    assert child != proc.pid  # the work runs in the supervisor's child
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGTERM)
+    try:
+        _, err = proc.communicate(timeout=10)
+    finally:
+        with pytest.raises(ProcessLookupError):  # nothing of the run is left
+            os.killpg(proc.pid, signal.SIGKILL)
+    took = time.monotonic() - t0
+    assert took <= LIMIT, took
+    assert proc.returncode == 130, err
+    assert err == "error: interrupted; the output folder was left as it was\n"
+    assert not _alive(child)
+    assert _tree(out) == before  # byte for byte, and no staging folder left
+    # the lock went with the child: the next run into the folder is not refused
+    with OutputDir(out) as od:
+        od.path("report.json").write_text("{}\n")
+
+
+def test_without_the_supervisor_the_same_stall_is_deaf(tmp_path):
+    """The stall above really is out of reach of a process's own handler and watchdog:
+    with the supervisor turned off the run outlives the same limit and keeps its
+    staging (so the test above could fail)."""
+    out = tmp_path / "out"
+    _previous_run(out)
+    proc, child = _stalled_run(tmp_path, out, FABKIT_SUPERVISE="0")
+    assert child == proc.pid
+    proc.send_signal(signal.SIGTERM)
+    try:
+        with pytest.raises(subprocess.TimeoutExpired):
+            proc.wait(timeout=LIMIT)
+        assert any(p.name.startswith(".fabkit-stage-") for p in out.iterdir())
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
