@@ -116,3 +116,61 @@ def test_without_the_supervisor_the_same_stall_is_deaf(tmp_path):
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.communicate()
+
+
+# A run whose one command writes five known files and stalls (GIL held, in C) inside the
+# commit, between two of its renames.
+_STALLED_COMMIT = r"""
+import collections, itertools, os, sys
+from fabkit._util import fileio
+from fabkit.run import commands
+mark = os.environ["STALL_MARK"]
+real_replace = os.replace
+def replace(src, dst):
+    if os.path.basename(str(dst)) == "f2.txt" and not os.path.exists(mark):
+        with open(mark, "w") as f:
+            f.write(str(os.getpid()))
+        collections.deque(itertools.repeat(None, int(os.environ["STALL_N"])), maxlen=0)
+    real_replace(src, dst)
+def demo(args):
+    with fileio.OutputDir(args.out) as od:
+        for i in range(5):
+            od.path(f"f{i}.txt").write_text(f"new {i}\n")
+        os.replace = replace
+    return 0
+commands._cmd_demo = demo
+from fabkit.run import cli
+sys.exit(cli.main())
+"""
+
+
+def test_sigterm_inside_the_commit_waits_for_it_to_end(tmp_path):
+    """The supervisor does not kill the run in the middle of its commit: it lets the
+    commit finish (the folder is then the new run, byte for byte; a kill mid-commit
+    would leave the previous run, restored) and still ends the process."""
+    out = tmp_path / "out"
+    _previous_run(out)
+    mark = tmp_path / "stalled"
+    # ~1.5 s of C loop at the ~7e7 items/s measured here: longer than the supervisor's
+    # 0.5 s of waiting for the run to stop by itself, so the kill falls inside the commit
+    proc = subprocess.Popen([sys.executable, "-c", _STALLED_COMMIT, "demo", "--out", str(out)],
+                            env={**os.environ, "STALL_MARK": str(mark), "STALL_N": "100000000"},
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    deadline = time.monotonic() + 60
+    while not (mark.exists() and mark.read_text()):
+        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+        time.sleep(0.005)
+    proc.send_signal(signal.SIGTERM)
+    try:
+        _, err = proc.communicate(timeout=30)
+    finally:
+        with pytest.raises(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, err
+    assert err.count("error: interrupted") == 1, err
+    tree = _tree(out)
+    assert {k: v for k, v in tree.items() if not k.startswith(".")} == {
+        "mine.txt": b"the user's own file\n", **{f"f{i}.txt": f"new {i}\n".encode()
+                                                 for i in range(5)}}
+    assert sorted(k for k in tree if k.startswith(".")) == [".fabkit-files"]
