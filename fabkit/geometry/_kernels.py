@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from fabkit._util.stop import STOP
+from fabkit._util.stop import POLL, STOP, STOPPED, with_stop
 
 if TYPE_CHECKING:  # pragma: no cover
     from fabkit.geometry.geodesics import GeodesicFrames
@@ -236,9 +236,14 @@ def numba_frame_kernel() -> Any:
 
 
 def _frame_kernel(fo: Any, w: Any, do: Any, fi: Any, di: Any, X: Any, Y: Any, V: Any, F: Any,
-                  VN: Any, FN: Any, smooth: bool, pts: Any, tan: Any, nrm: Any) -> None:
-    """:func:`_darboux` as one compiled loop over samples (same formulas)."""
+                  VN: Any, FN: Any, smooth: bool, pts: Any, tan: Any, nrm: Any,
+                  stop: Any) -> int:
+    """:func:`_darboux` as one compiled loop over samples (same formulas); returns the
+    sample count, or ``STOPPED`` when the stop flag ``stop[0]`` was set (polled every
+    ``POLL`` samples)."""
     for i in range(fo.shape[0]):
+        if (i % POLL) == 0 and stop[0] != 0:
+            return STOPPED
         f = fo[i]
         a, b, c = F[f, 0], F[f, 1], F[f, 2]
         for j in range(3):
@@ -273,6 +278,7 @@ def _frame_kernel(fo: Any, w: Any, do: Any, fi: Any, di: Any, X: Any, Y: Any, V:
             ln = np.sqrt(ln)
         for j in range(3):
             tan[i, j] /= ln
+    return fo.shape[0]
 
 
 _CLOSEST_KERNEL: list[Any] = []
@@ -290,11 +296,14 @@ def numba_closest_kernel() -> Any:
     return _CLOSEST_KERNEL[0]
 
 
-def _closest_kernel(tri: Any, fid: Any, pts: Any, out: Any, dist: Any) -> None:
+def _closest_kernel(tri: Any, fid: Any, pts: Any, out: Any, dist: Any, stop: Any) -> int:
     """Closest point on triangle ``tri[fid[i]]`` to ``pts[i]`` (Ericson, *Real-Time
     Collision Detection*, 5.1.5: Voronoi regions of the corners, edges and face), and
-    its distance; one compiled loop over the pairs."""
+    its distance; one compiled loop over the pairs. Returns the pair count, or
+    ``STOPPED`` when the stop flag ``stop[0]`` was set (polled every ``POLL`` pairs)."""
     for i in range(fid.shape[0]):
+        if (i % POLL) == 0 and stop[0] != 0:
+            return STOPPED
         f = fid[i]
         ax, ay, az = tri[f, 0, 0], tri[f, 0, 1], tri[f, 0, 2]
         abx, aby, abz = tri[f, 1, 0] - ax, tri[f, 1, 1] - ay, tri[f, 1, 2] - az
@@ -339,6 +348,7 @@ def _closest_kernel(tri: Any, fid: Any, pts: Any, out: Any, dist: Any) -> None:
         qz = az + v * abz + w * acz
         out[i, 0], out[i, 1], out[i, 2] = qx, qy, qz
         dist[i] = np.sqrt((qx - px) ** 2 + (qy - py) ** 2 + (qz - pz) ** 2)
+    return fid.shape[0]
 
 
 _POINTS_KERNEL: list[Any] = []
@@ -356,10 +366,22 @@ def numba_points_kernel() -> Any:
     return _POINTS_KERNEL[0]
 
 
-def _points_kernel(fo: Any, w: Any, V: Any, F: Any, pts: Any) -> None:
-    """``pts[i] = sum_k w[i, k] V[F[fo[i], k]]`` (the formula of the frame kernel)."""
+def _points_kernel(fo: Any, w: Any, V: Any, F: Any, pts: Any, stop: Any) -> int:
+    """``pts[i] = sum_k w[i, k] V[F[fo[i], k]]`` (the formula of the frame kernel);
+    returns the sample count, or ``STOPPED`` when ``stop[0]`` was set (polled every
+    ``POLL`` samples)."""
     for i in range(fo.shape[0]):
+        if (i % POLL) == 0 and stop[0] != 0:
+            return STOPPED
         f = fo[i]
         a, b, c = F[f, 0], F[f, 1], F[f, 2]
         for j in range(3):
             pts[i, j] = w[i, 0] * V[a, j] + w[i, 1] * V[b, j] + w[i, 2] * V[c, j]
+    return fo.shape[0]
+
+
+# The loaders hand the kernels out with the stop flag bound: a SIGTERM (or a batch
+# job's timeout) makes a running loop return and the call raise KeyboardInterrupt.
+numba_frame_kernel = with_stop(numba_frame_kernel)  # type: ignore[assignment]
+numba_closest_kernel = with_stop(numba_closest_kernel)  # type: ignore[assignment]
+numba_points_kernel = with_stop(numba_points_kernel)  # type: ignore[assignment]
