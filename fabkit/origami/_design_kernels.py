@@ -29,28 +29,33 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fabkit._util.jit import njit_or_none
+from fabkit._util.stop import POLL, STOPPED, polling
 
 __all__ = ["values_kernel"]
 
 
 def values_kernel() -> Any:
     """The jitted :func:`_values_kernel`, or None when numba is not installed."""
-    return njit_or_none(_values_kernel)
+    return polling(njit_or_none(_values_kernel))  # the stop flag bound: SIGTERM stops it
 
 
 def _values_kernel(x: NDArray[np.float64], cv: NDArray[np.int64], corners: NDArray[np.int64],
                    w: NDArray[np.float64], bconst: NDArray[np.float64], p: NDArray[np.int64],
                    q: NDArray[np.int64], a: NDArray[np.int64], b: NDArray[np.int64],
                    grad: bool, c_out: NDArray[np.float64], v_out: NDArray[np.float64],
-                   theta: NDArray[np.float64], g: NDArray[np.float64]) -> int:  # pragma: no cover
+                   theta: NDArray[np.float64], g: NDArray[np.float64],
+                   stop: NDArray[np.int64]) -> int:  # pragma: no cover
     """Fill ``c_out`` (vertex rows, then quads) and, with ``grad``, ``v_out``.
 
     ``theta`` (corners,) and ``g`` (corners, 3, 3) are work arrays. Returns the
-    number of degenerate corners / triangles (then the caller reports them).
+    number of degenerate corners / triangles (then the caller reports them), or
+    ``STOPPED`` when the stop flag ``stop[0]`` was set (polled every ``POLL`` items).
     """
     bad = 0
     nc = cv.shape[0]
     for c in range(nc):
+        if (c % POLL) == 0 and stop[0] != 0:
+            return STOPPED
         o, ia, ib = cv[c, 0], cv[c, 1], cv[c, 2]
         u0 = x[ia, 0] - x[o, 0]
         u1 = x[ia, 1] - x[o, 1]
@@ -89,6 +94,8 @@ def _values_kernel(x: NDArray[np.float64], cv: NDArray[np.int64], corners: NDArr
         g[c, 2, 2] = gb2
     nr = corners.shape[0]
     for r in range(nr):
+        if (r % POLL) == 0 and stop[0] != 0:
+            return STOPPED
         acc = bconst[r]
         for j in range(4):
             cc = corners[r, j]
@@ -103,6 +110,8 @@ def _values_kernel(x: NDArray[np.float64], cv: NDArray[np.int64], corners: NDArr
     nf = p.shape[0]
     off = nr * 36
     for f in range(nf):
+        if (f % POLL) == 0 and stop[0] != 0:
+            return STOPPED
         ip, iq, ia, ib = p[f], q[f], a[f], b[f]
         e0 = x[iq, 0] - x[ip, 0]
         e1 = x[iq, 1] - x[ip, 1]
