@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
 import sys
 import time
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -535,3 +537,68 @@ def test_cli_reorients_a_mesh_instead_of_asking_for_repair_true(tmp_path, capsys
     assert res.returncode == 0, res.stderr
     import json
     assert json.loads(res.stdout)["faces"] == 4
+
+
+# ------------------------------------------------------------------ 7. a scheduler lost mid-batch
+class _Fut:
+    """A Dask future's surface as the batch uses it."""
+
+    def __init__(self, result=None, error=None, done=True):
+        self._r, self._e, self._done, self.cancelled = result, error, done, False
+
+    def done(self):
+        return self._done
+
+    def result(self):
+        if self._e is not None:
+            raise self._e
+        return self._r
+
+    def cancel(self):
+        self.cancelled = True
+
+
+def _payload(*names):
+    return [(json.dumps({"name": n}), f"/nowhere/{n}") for n in names]
+
+
+def test_scheduler_that_dies_mid_batch_fails_each_job_not_back():
+    """The client cancels the futures when it loses the scheduler: the job already back
+    keeps its result, every other one is reported with the reason and what to do."""
+    pytest.importorskip("distributed")
+    from distributed.client import FutureCancelledError
+
+    from fabkit.run.batch import _collect
+    ok = {"name": "a", "ok": True, "error": None, "out": "/nowhere/a", "seconds": 1.0}
+    futs = [_Fut(ok), _Fut(error=FutureCancelledError("k", "scheduler-connection-lost")),
+            _Fut(done=False)]
+    seen = []
+    res = _collect(None, futs, _payload("a", "b", "c"), "tcp://h:1", seen.append, None,
+                   None, 1.0)
+    assert res[0] == ok
+    assert [r["kind"] for r in res[1:]] == ["scheduler", "scheduler"]
+    assert all("scheduler-connection-lost" in r["error"] and "run the batch again"
+               in r["error"] for r in res[1:])
+    assert [r["name"] for r in res] == ["a", "b", "c"] and len(seen) == 3
+    assert futs[2].cancelled
+
+
+def test_scheduler_that_stops_answering_mid_batch_fails_the_jobs(monkeypatch):
+    """No job back for PING s: the scheduler is asked; no answer fails the rest."""
+    from fabkit.run import batch
+
+    class Client:
+        scheduler = SimpleNamespace(identity=None)
+
+        def sync(self, fn, callback_timeout=None):
+            raise TimeoutError
+
+    monkeypatch.setattr(batch, "PING", 0.05)
+    futs = [_Fut(done=False), _Fut(done=False)]
+    t0 = time.monotonic()
+    res = batch._collect(Client(), futs, _payload("a", "b"), "tcp://h:1", None, None, None,
+                         2.0)
+    assert time.monotonic() - t0 < 5  # not forever: PING plus one poll, with a margin
+    assert [r["kind"] for r in res] == ["scheduler", "scheduler"]
+    assert "no answer within 2 s" in res[0]["error"]
+    assert all(f.cancelled for f in futs)

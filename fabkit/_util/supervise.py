@@ -295,7 +295,7 @@ class _Parent:
         for st in sorted(self.stages):
             shutil.rmtree(st, ignore_errors=True)
         from fabkit._util.fileio import recover_folder
-        for root, created in sorted(self.roots.items()):
+        for root, created in sorted(self.roots.items(), reverse=True):  # inner first
             recover_folder(Path(root), created=created, wait=LOCK_WAIT)
 
 

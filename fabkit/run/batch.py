@@ -173,6 +173,8 @@ def run_batch(jobs: Sequence[Job], out: str | os.PathLike[str], workers: int = 2
     root = Path(out)
     if not root.parent.exists():
         raise InvalidInput(f"cannot create batch folder {str(root)!r}: its parent does not exist")
+    from fabkit._util.supervise import notify
+    notify("R" if os.path.lexists(root) else "C", root)  # an interrupted first batch leaves none
     root.mkdir(parents=True, exist_ok=True)
     payload = [(j.model_dump_json(), str(root / j.name)) for j in jobs]
     t0 = time.perf_counter()
@@ -187,7 +189,6 @@ def run_batch(jobs: Sequence[Job], out: str | os.PathLike[str], workers: int = 2
             if progress:
                 progress(r)
     else:
-        from fabkit._util.supervise import notify
         for _, folder in payload:  # a killed worker's folder is recovered by the supervisor
             notify("R" if os.path.lexists(folder) else "C", folder)
         ctx = multiprocessing.get_context("spawn")
@@ -252,7 +253,7 @@ def _dask(payload: list[tuple[str, str]], address: str,
           job_timeout: float | None = None,
           connect_timeout: float = 10.0) -> list[dict[str, Any]]:
     try:
-        from distributed import as_completed
+        import distributed  # noqa: F401
     except ImportError:
         raise InvalidInput("--scheduler needs dask.distributed: pip install 'fabkit[dask]'"
                            ) from None
@@ -261,26 +262,104 @@ def _dask(payload: list[tuple[str, str]], address: str,
         raise InvalidInput(f"--scheduler {address[:100]!r} is not a Dask scheduler address; "
                            "give tcp://HOST:PORT")
     client = _connect(address, connect_timeout)
+    quiet = _quiet_dask()  # its own tracebacks of a lost connection are not the user's
     try:
         futures = [client.submit(run_one, js, od, pure=False) for js, od in payload]
-        index = {f.key: i for i, f in enumerate(futures)}
-        results: list[dict[str, Any]] = [{} for _ in payload]
         # one deadline for all: each job's timeout, times the rounds the cluster needs
         wait = None if job_timeout is None else job_timeout * len(payload) + connect_timeout
-        try:
-            for fut in as_completed(futures, loop=client.loop, timeout=wait):
-                r = fut.result()
-                results[index[fut.key]] = r
-                if progress:
-                    progress(r)
-        except TimeoutError:
-            for fut, (js, _) in zip(futures, payload):
-                i = index[fut.key]
-                if not results[i]:
-                    fut.cancel()
-                    results[i] = _timed_out(js, job_timeout, float(wait or 0.0))
-                    if progress:
-                        progress(results[i])
-        return results
+        return _collect(client, futures, payload, address, progress, job_timeout, wait,
+                        connect_timeout)
     finally:
-        client.close()
+        with contextlib.suppress(Exception):
+            client.close(timeout=2)
+        quiet()
+
+
+#: seconds without a finished job after which the scheduler is asked whether it still answers
+PING = 10.0
+
+
+def _collect(client: Any, futures: list[Any], payload: list[tuple[str, str]], address: str,
+             progress: Callable[[dict[str, Any]], None] | None, job_timeout: float | None,
+             wait: float | None, connect_timeout: float) -> list[dict[str, Any]]:
+    """The jobs' results as they finish. A scheduler that dies (the client loses it and
+    cancels the futures) or stops answering (asked after :data:`PING` s without a
+    finished job; no answer in ``connect_timeout`` s) fails every job not yet back, each
+    with what happened and what to do; past ``wait`` the rest time out."""
+    results: list[dict[str, Any]] = [{} for _ in payload]
+    pending = dict(enumerate(futures))
+    start = last = time.monotonic()
+    lost: str | None = None
+    while pending and lost is None:
+        for i, fut in list(pending.items()):
+            if not fut.done():
+                continue
+            del pending[i]
+            try:
+                r = fut.result()
+            except Exception as exc:  # run_one never raises: the connection failed
+                lost = str(getattr(exc, "reason", "") or "") or \
+                    f"{type(exc).__name__}: {' '.join(str(exc).split())[:120]}"
+                r = _lost(payload[i][0], address, lost)
+            results[i] = r
+            last = time.monotonic()
+            if progress:
+                progress(r)
+        if not pending or lost is not None:
+            break
+        now = time.monotonic()
+        if wait is not None and now - start > wait:
+            for i, fut in pending.items():
+                fut.cancel()
+                results[i] = _timed_out(payload[i][0], job_timeout, float(wait))
+                if progress:
+                    progress(results[i])
+            return results
+        if now - last >= PING:
+            lost = _no_answer(client, connect_timeout)
+            last = time.monotonic()
+        time.sleep(0.05)
+    for i, fut in pending.items():
+        with contextlib.suppress(Exception):
+            fut.cancel()
+        results[i] = _lost(payload[i][0], address, lost or "lost")
+        if progress:
+            progress(results[i])
+    return results
+
+
+def _no_answer(client: Any, timeout: float) -> str | None:
+    """None when the scheduler answers within ``timeout`` s, else what went wrong."""
+    try:
+        client.sync(client.scheduler.identity, callback_timeout=timeout)
+    except Exception as exc:
+        if isinstance(exc, TimeoutError):
+            return f"no answer within {timeout:g} s"
+        return f"{type(exc).__name__}: {' '.join(str(exc).split())[:120]}"
+    return None
+
+
+def _lost(job_json: str, address: str, why: str) -> dict[str, Any]:
+    return {"name": _name(job_json), "ok": False, "kind": "scheduler", "out": None,
+            "seconds": 0.0,
+            "error": f"the Dask scheduler at {address[:100]!r} was lost before this job's "
+                     f"result came back ({why}); a worker that still finishes the job "
+                     "writes its folder whole, else it holds the previous run; check the "
+                     "scheduler and run the batch again"}
+
+
+def _quiet_dask() -> Callable[[], None]:
+    """Silence distributed's loggers (they print tracebacks of a lost scheduler); return
+    the function that restores them."""
+    import logging
+    saved = []
+    for name in ("distributed", "distributed.client", "distributed.core",
+                 "distributed.comm", "distributed.batched"):
+        lg = logging.getLogger(name)
+        saved.append((lg, lg.level))
+        lg.setLevel(logging.CRITICAL)
+
+    def restore() -> None:
+        for lg, level in saved:
+            lg.setLevel(level)
+    return restore
