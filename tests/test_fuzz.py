@@ -23,8 +23,9 @@ from targets import TARGETS, CliFailure, Hang, run_target  # noqa: E402
 from fabkit.errors import FabkitError  # noqa: E402
 
 CORPUS = sorted(p for p in (FUZZ / "corpus").glob("*/*")
-                if p.is_file() and p.parent.name != "outdir")
+                if p.is_file() and p.parent.name not in ("outdir", "supervised"))
 OUTDIR_CORPUS = sorted(p for p in (FUZZ / "corpus" / "outdir").glob("*") if p.is_file())
+SUPERVISED_CORPUS = sorted((FUZZ / "corpus" / "supervised").glob("*.json"))
 SEEDS = sorted(p for p in (FUZZ / "seeds").glob("*/*") if p.is_file())
 SHORT = {"cli": 40, "svg": 50}
 #: corpus cases that run a whole pipeline: replayed with a longer deadline
@@ -117,3 +118,15 @@ def test_outdir_corpus_and_random_programs(tmp_path, base):
     rng = random.Random(27)
     for _ in range(4):
         run_case(random_case(rng), root)
+
+
+# ------------------------------------------------- signals to the fabkit program (supervised.py)
+@pytest.mark.parametrize("case", SUPERVISED_CORPUS, ids=[p.stem for p in SUPERVISED_CORPUS])
+def test_supervised_corpus(tmp_path, case):
+    """Saved cases of fuzz/supervised.py (a SIGINT that Python's own handler raised inside
+    the commit, leaving the old run's empty folder beside the new files): the program
+    ends within its limit, exit 0 or 130, the folder is the old or the new run."""
+    import json
+
+    from supervised import run_case
+    run_case(json.loads(case.read_text()), tmp_path)

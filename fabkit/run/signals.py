@@ -39,7 +39,7 @@ COMMIT_WAIT = 30.0
 
 def _handler(signum: int, frame: Any) -> None:
     global _TERMINATED
-    _TERMINATED = True
+    _TERMINATED = _TERMINATED or signum == signal.SIGTERM
     request_stop()
     from fabkit._util.fileio import defer_interrupt
     if defer_interrupt():  # inside a commit: raised when it is complete
@@ -59,6 +59,11 @@ def install(watchdog: bool = False) -> None:
     if threading.current_thread() is not threading.main_thread():
         return
     signal.signal(signal.SIGTERM, _handler)
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        # Ctrl-C (or the supervisor passing it on) is also held back inside a commit:
+        # Python's own handler raised KeyboardInterrupt there when a thread other than
+        # the main one took the signal, and cut the commit between its last renames
+        signal.signal(signal.SIGINT, _handler)
     if watchdog and not _WATCHDOG:
         _start_watchdog()
 
