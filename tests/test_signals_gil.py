@@ -174,3 +174,22 @@ def test_sigterm_inside_the_commit_waits_for_it_to_end(tmp_path):
         "mine.txt": b"the user's own file\n", **{f"f{i}.txt": f"new {i}\n".encode()
                                                  for i in range(5)}}
     assert sorted(k for k in tree if k.startswith(".")) == [".fabkit-files"]
+
+
+def test_a_run_killed_outright_is_reported_and_its_folder_recovered(tmp_path):
+    """The run dies by SIGKILL (what the kernel's out-of-memory killer sends) after its
+    staging is made: the supervisor says so in one line, exits 128 + 9 and removes the
+    staging; the folder is as it was."""
+    out = tmp_path / "out"
+    _previous_run(out)
+    before = _tree(out)
+    script = _STALLED.replace("collections.deque(itertools.repeat(None, 10**13), maxlen=0)",
+                              "os.kill(os.getpid(), 9)")
+    assert script != _STALLED
+    proc = subprocess.run([sys.executable, "-c", script, "demo", "--quiet", "--out", str(out)],
+                          env={**os.environ, "STALL_MARK": str(tmp_path / "m")},
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 128 + signal.SIGKILL, proc.stderr
+    assert proc.stderr.startswith("error: the run was killed by SIGKILL"), proc.stderr
+    assert proc.stderr.count("\n") == 1
+    assert _tree(out) == before
