@@ -11,6 +11,12 @@ the process is still alive :data:`GRACE` seconds later (a stage that neither pol
 flag nor lets the handler run), it removes the staging folders of the open output
 folders and ends the process with exit code 130 — never inside a commit, which is
 completed or undone first (the next run finishes the recovery if even that is cut).
+
+A thread cannot run while a compiled call holds the GIL (potpourri3d, OCP, parts of
+scipy), so the ``fabkit`` program does not rely on the watchdog alone: it runs the work
+in a child process under an idle supervisor (:mod:`fabkit._util.supervise`) that ends it
+within a second whatever it is doing; this handler and the watchdog run in that child.
+SIGINT gets the same handler: both are held back inside a commit.
 """
 
 from __future__ import annotations
