@@ -163,8 +163,11 @@ def run_case(case: dict[str, Any], base: Path) -> None:
         else:
             assert proc.returncode == 130, f"exit {proc.returncode}: {err}"
             assert err.count("error: interrupted") == 1, err
-            assert visible in (new, {k: v for k, v in old.items() if not k.startswith(".")}), \
-                f"a mix of runs: {sorted(visible)}"
+            before = {k: v for k, v in old.items() if not k.startswith(".")}
+            assert visible in (new, before), f"a mix of runs: {sorted(visible)}"
+            from fabkit._util.fileio import InterruptedAfterCommit
+            said_new = InterruptedAfterCommit.LINE in err
+            assert said_new == (visible == new), f"the line does not say what is there: {err}"
         try:
             os.killpg(proc.pid, signal.SIGKILL)
         except ProcessLookupError:

@@ -515,12 +515,19 @@ def test_point_at_still_answers_inside():
     assert np.allclose(p[0], s.vertices[s.faces[0, 0]])
 
 
-def test_interrupt_line_speaks_of_an_output_folder_only_where_there_is_one():
+def test_interrupt_line_speaks_of_an_output_folder_only_where_there_is_one(tmp_path):
+    from fabkit._util.fileio import InterruptedAfterCommit, OutputDir, forget_completed
     from fabkit.run.cli import _interrupted
+    forget_completed()  # as main() does for each command
     assert _interrupted(["check", "builtin:plane"]) == "error: interrupted"
     assert _interrupted(["--quiet", "info", "x.obj"]) == "error: interrupted"
     assert _interrupted(["origami", "--generate", "miura"]).endswith(
         "the output folder was left as it was")
+    with OutputDir(tmp_path / "o") as od:  # once the new run is in place, it says so
+        od.path("a.txt").write_text("a")
+    assert _interrupted(["origami", "--generate", "miura"]) == InterruptedAfterCommit.LINE
+    OutputDir(tmp_path / "p").abort()  # a folder opened since: not in place again
+    assert _interrupted(["origami", "--generate", "miura"]).endswith("left as it was")
 
 
 def test_cli_reorients_a_mesh_instead_of_asking_for_repair_true(tmp_path, capsys):

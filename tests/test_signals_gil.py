@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from fabkit._util.fileio import OutputDir
+from fabkit._util.fileio import InterruptedAfterCommit, OutputDir
 
 # The run, stalled right after its output folder (lock, staging) is made, in a C loop
 # that holds the GIL and never checks for signals -- as a potpourri3d / OCP call does:
@@ -168,7 +168,7 @@ def test_sigterm_inside_the_commit_waits_for_it_to_end(tmp_path):
         with pytest.raises(ProcessLookupError):
             os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 130, err
-    assert err.count("error: interrupted") == 1, err
+    assert err == InterruptedAfterCommit.LINE + "\n"  # it says what is there
     tree = _tree(out)
     assert {k: v for k, v in tree.items() if not k.startswith(".")} == {
         "mine.txt": b"the user's own file\n", **{f"f{i}.txt": f"new {i}\n".encode()

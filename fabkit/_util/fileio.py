@@ -23,7 +23,8 @@ from typing import IO, Any
 from fabkit._util.supervise import notify
 from fabkit.errors import ExportError
 
-__all__ = ["OutputDir", "atomic_write", "recover_folder", "set_lock_wait", "sha256_file"]
+__all__ = ["InterruptedAfterCommit", "OutputDir", "atomic_write", "recover_folder",
+           "set_lock_wait", "sha256_file"]
 
 
 def _check_parent(path: Path) -> None:
@@ -95,6 +96,15 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
         raise
 
 
+class InterruptedAfterCommit(KeyboardInterrupt):
+    """A SIGTERM / SIGINT that arrived during a commit, raised once the commit is
+    complete: the output folder holds the new run's files."""
+
+    #: the ``error:`` line of the command line (and of its supervisor) for it
+    LINE = ("error: interrupted after the output folder was complete; it holds the new "
+            "run's files")
+
+
 #: wait for the lock of a busy output folder instead of refusing (``fabkit --wait``)
 LOCK_WAIT = False
 
@@ -111,6 +121,19 @@ _LIVE: dict[int, OutputDir] = {}
 _COMMITTING = [0]
 #: an interrupt that arrived during a commit, raised once the commit is complete
 _DEFERRED = [False]
+#: the last output folder of this process was committed (and none opened since)
+_COMPLETE = [False]
+
+
+def completed_last() -> bool:
+    """Whether the last output folder opened in this process was committed: an
+    interrupt now leaves the new run's files in place."""
+    return _COMPLETE[0]
+
+
+def forget_completed() -> None:
+    """A new command in the same process: no output folder of it was committed yet."""
+    _COMPLETE[0] = False
 
 
 def defer_interrupt() -> bool:
@@ -227,6 +250,7 @@ class OutputDir:
             self._stage = self.root / f"{_HIDDEN}-stage-{secrets.token_hex(6)}"
             try:
                 notify("S", self._stage)  # before it exists: a kill right after leaves none
+                _COMPLETE[0] = False
                 os.mkdir(self._stage, 0o700)
                 self.staging = self._stage
             except OSError as exc:
@@ -372,6 +396,8 @@ class OutputDir:
                 tmp.write_text(f"# txn {tok}\n" + "".join(r + "\n" for r in staged),
                                encoding="utf-8")
                 os.replace(tmp, self.root / self.MANIFEST)
+                notify("D")  # the new run is in place
+                _COMPLETE[0] = True
             except BaseException as exc:
                 # an OSError, or an interrupt that reached Python anyway (a signal taken by
                 # another thread runs its Python handler here, whatever this thread blocks)
@@ -397,7 +423,7 @@ class OutputDir:
         self._release()
         if _DEFERRED[0] and not committing():
             _DEFERRED[0] = False
-            raise KeyboardInterrupt  # the signal that arrived during the (complete) commit
+            raise InterruptedAfterCommit  # the signal that came during the (complete) commit
         return [self.root / r for r in staged]
 
     def _undo(self, aside: Path, moved: list[str], placed: list[str], made: list[Path]) -> None:

@@ -12,7 +12,8 @@ pipe:
 ``R p``   an output folder ``p`` was opened (``C p``: and created by this run), also
           a batch job's folder that a worker process writes
 ``S p``   a staging folder ``p`` exists (``s p``: it is gone again)
-``B``     a commit begins (``E``: it is complete or undone)
+``B``     a commit begins (``D``: the new run is in place; ``E``: the commit is over,
+          complete or undone)
 ``M``     the child printed its ``error: interrupted`` line
 ========  =====================================================================
 
@@ -47,6 +48,8 @@ __all__ = ["FORWARD_WAIT", "enabled", "notify", "supervise", "supervised"]
 FORWARD_WAIT = 0.5
 #: longest wait for a commit under way to end before the child is killed anyway
 COMMIT_WAIT = 30.0
+#: seconds the child has to end by itself after a commit it was let finish
+AFTER_COMMIT = 0.3
 #: seconds the parent tries for a worker folder's lock after the kill
 LOCK_WAIT = 0.2
 
@@ -132,6 +135,7 @@ class _Parent:
         self.status: int | None = None  # the child's wait status once reaped
         self.commits = 0
         self.reported = False
+        self.complete = False  # the last commit put the new run in place, nothing opened since
         self.stages: set[str] = set()
         self.roots: dict[str, bool] = {}  # folder -> created by this run
         self.wake = os.pipe()
@@ -212,10 +216,13 @@ class _Parent:
             self.commits += 1
         elif kind == "E":
             self.commits = max(self.commits - 1, 0)
+        elif kind == "D":
+            self.complete = True
         elif kind == "M":
             self.reported = True
         elif kind == "S":
             self.stages.add(path)
+            self.complete = False
         elif kind == "s":
             self.stages.discard(path)
         elif kind in ("R", "C"):
@@ -257,6 +264,13 @@ class _Parent:
                 if self._reap(os.WNOHANG):
                     return self._ended_by(sig)
                 self._pump(0.01)
+            # the commit is over and the interrupt it held back unwinds the run: a moment
+            # to end by itself (and say what is in the folder)
+            until = time.monotonic() + AFTER_COMMIT
+            while time.monotonic() < until:
+                if self._reap(os.WNOHANG):
+                    return self._ended_by(sig)
+                self._pump(0.01)
         with contextlib.suppress(ProcessLookupError, PermissionError):
             os.killpg(self.pid, signal.SIGKILL)
         with contextlib.suppress(ProcessLookupError):
@@ -288,7 +302,9 @@ class _Parent:
             if c >= 0:
                 return c  # it stopped by itself and said so
         if not self.reported:
-            _say("error: interrupted; the output folder was left as it was")
+            from fabkit._util.fileio import InterruptedAfterCommit
+            _say(InterruptedAfterCommit.LINE if self.complete else
+                 "error: interrupted; the output folder was left as it was")
         return 129 if sig == signal.SIGHUP else 130
 
     def _clean_up(self) -> None:

@@ -7,6 +7,7 @@ Exit codes: 0 ok, 2 bad input (one ``error: …`` line on stderr, no traceback),
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 import traceback
@@ -167,11 +168,26 @@ _NO_OUT = ("info", "check", "list")
 
 
 def _interrupted(argv: Sequence[str]) -> str:
-    """The line for an interrupt: only a command with an output folder speaks of it."""
+    """The line for an interrupt: only a command with an output folder speaks of it,
+    and says whether its new files are in place (the signal came during or after the
+    commit) or it was left as it was."""
+    from fabkit._util.fileio import InterruptedAfterCommit, completed_last
     cmd = next((a for a in argv if not a.startswith("-")), "")
     if cmd in _NO_OUT:
         return "error: interrupted"
+    if completed_last():
+        return InterruptedAfterCommit.LINE
     return "error: interrupted; the output folder was left as it was"
+
+
+def _say_interrupted(argv: Sequence[str]) -> None:
+    """Print the interrupt line in one write, then tell the supervisor it was said
+    (so it is neither cut by the supervisor's kill nor said twice)."""
+    signals.mark_reported(notify=False)  # the watchdog of this process stays silent
+    with contextlib.suppress(OSError, ValueError):
+        sys.stderr.write(_interrupted(argv) + "\n")
+        sys.stderr.flush()
+    signals.mark_reported()
 
 
 def _exit_now(code: int) -> None:
@@ -201,6 +217,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     from fabkit._util.stop import clear_stop
     clear_stop()
     signals.reset()
+    from fabkit._util.fileio import forget_completed
+    forget_completed()
     if not debug:
         _plain_warnings()
     try:
@@ -248,13 +266,11 @@ def main(argv: Sequence[str] | None = None) -> int:
               "with thousands of nested levels); flatten it", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        signals.mark_reported()
-        print(_interrupted(argv), file=sys.stderr)  # noqa: T201
+        _say_interrupted(argv)
         return 130
     except Exception as exc:
         if _was_interrupted(exc):
-            signals.mark_reported()
-            print(_interrupted(argv), file=sys.stderr)  # noqa: T201
+            _say_interrupted(argv)
             return 130
         if debug:
             traceback.print_exc()

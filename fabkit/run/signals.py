@@ -120,7 +120,9 @@ def _watch(fd: int) -> None:
         shutil.rmtree(st, ignore_errors=True)
     with contextlib.suppress(OSError, ValueError):
         if not _REPORTED:
-            sys.stderr.write("error: interrupted; the output folder was left as it was\n")
+            sys.stderr.write((fileio.InterruptedAfterCommit.LINE if fileio.completed_last()
+                              else "error: interrupted; the output folder was left as it "
+                                   "was") + "\n")
         sys.stderr.flush()
     os._exit(130)
 
@@ -131,12 +133,14 @@ def reset() -> None:
     _TERMINATED = _REPORTED = False
 
 
-def mark_reported() -> None:
-    """The command printed its ``error: interrupted`` line (the watchdog prints none)."""
+def mark_reported(notify: bool = True) -> None:
+    """The command prints its ``error: interrupted`` line (the watchdog prints none);
+    with ``notify``, it has printed it (the supervisor prints none either)."""
     global _REPORTED
     _REPORTED = True
-    from fabkit._util.supervise import notify
-    notify("M")  # the supervisor prints no second line
+    if notify:
+        from fabkit._util import supervise
+        supervise.notify("M")
 
 
 def terminated() -> bool:
