@@ -193,3 +193,47 @@ def test_a_run_killed_outright_is_reported_and_its_folder_recovered(tmp_path):
     assert proc.stderr.startswith("error: the run was killed by SIGKILL"), proc.stderr
     assert proc.stderr.count("\n") == 1
     assert _tree(out) == before
+
+
+def test_the_run_writes_to_a_terminal_with_tostop():
+    """The run is a background process group of the terminal (the supervisor is the
+    foreground one, which takes Ctrl-C): with ``stty tostop`` its writes there must not
+    stop it (SIGTTOU)."""
+    import pty
+    import select
+    import termios
+    pid, fd = pty.fork()
+    if pid == 0:  # pragma: no cover - the forked child: a session on the new terminal
+        try:
+            attrs = termios.tcgetattr(0)
+            attrs[3] |= termios.TOSTOP
+            termios.tcsetattr(0, termios.TCSANOW, attrs)
+            os.execv(sys.executable, [sys.executable, "-m", "fabkit", "--version"])
+        finally:
+            os._exit(99)
+    out = b""
+    deadline = time.monotonic() + 60
+    try:
+        while time.monotonic() < deadline:
+            ready, _, _ = select.select([fd], [], [], 0.2)
+            if ready:
+                try:
+                    chunk = os.read(fd, 4096)
+                except OSError:  # EIO: the terminal's last writer is gone
+                    break
+                if not chunk:
+                    break
+                out += chunk
+            elif os.waitpid(pid, os.WNOHANG)[0]:
+                pid = 0
+                break
+    finally:
+        if pid:
+            try:
+                _, status = os.waitpid(pid, os.WNOHANG)
+            except ChildProcessError:
+                status = 0
+            if not status and time.monotonic() >= deadline:
+                os.kill(pid, signal.SIGKILL)
+        os.close(fd)
+    assert b"fabkit " in out, out

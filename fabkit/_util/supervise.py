@@ -114,6 +114,9 @@ def supervise() -> int | None:
         os.close(r)
         with contextlib.suppress(OSError):
             os.setpgid(0, 0)
+        # a process group of its own is a background group of the terminal: with
+        # ``stty tostop`` its writes there would stop it (SIGTTOU); ignored, they proceed
+        signal.signal(signal.SIGTTOU, signal.SIG_IGN)
         _pdeathsig(signal.SIGTERM)
         _FD.append(w)
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
