@@ -68,6 +68,18 @@ def _stalled_run(tmp_path: Path, out: Path, **env: str) -> tuple[subprocess.Pope
     return proc, int(mark.read_text())
 
 
+def _state(pid: int, want: str, wait: float = 10.0) -> bool:
+    """Whether process ``pid`` reaches state ``want`` (R running, S sleeping, T stopped)
+    within ``wait`` s."""
+    until = time.monotonic() + wait
+    while time.monotonic() < until:
+        with open(f"/proc/{pid}/stat") as fh:
+            if fh.read().rsplit(")", 1)[1].split()[0] == want:
+                return True
+        time.sleep(0.01)
+    return False
+
+
 def _alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -82,6 +94,11 @@ def test_sigterm_ends_a_run_stalled_in_c_holding_the_gil(tmp_path):
     before = _tree(out)
     proc, child = _stalled_run(tmp_path, out)
     assert child != proc.pid  # the work runs in the supervisor's child
+    # Ctrl-Z reaches the supervisor only: the run stops with it, and goes on with it
+    proc.send_signal(signal.SIGTSTP)
+    assert _state(child, "T") and _state(proc.pid, "T")
+    proc.send_signal(signal.SIGCONT)
+    assert _state(child, "R") and _state(proc.pid, "S")
     t0 = time.monotonic()
     proc.send_signal(signal.SIGTERM)
     try:

@@ -27,7 +27,8 @@ locks (a worker's commit cut short is undone as the next run would), and exits 1
 for SIGHUP). The lock of the output folder is an ``flock`` of the child, released with it.
 
 The API and in-process calls of :func:`fabkit.run.cli.main` (``argv`` given) never
-fork. ``FABKIT_SUPERVISE=0`` turns the supervisor off.
+fork. ``FABKIT_SUPERVISE=0`` turns the supervisor off. Ctrl-Z (SIGTSTP, which reaches
+only the supervisor) stops the run's group with it, and continuing it continues the run.
 """
 
 from __future__ import annotations
@@ -105,7 +106,7 @@ def supervise() -> int | None:
     for stream in (sys.stdout, sys.stderr):  # nothing buffered is written twice
         with contextlib.suppress(OSError, ValueError):
             stream.flush()
-    held = {*_CAUGHT, signal.SIGCHLD}
+    held = {*_CAUGHT, signal.SIGCHLD, signal.SIGTSTP}
     old = signal.pthread_sigmask(signal.SIG_BLOCK, held)  # none is lost around the fork
     r, w = os.pipe()
     parent = os.getpid()
@@ -147,10 +148,11 @@ class _Parent:
 
     # ------------------------------------------------------------------ plumbing
     def run(self, old_mask: set[int | signal.Signals]) -> int:
-        for s in (*_CAUGHT, signal.SIGCHLD):
+        for s in (*_CAUGHT, signal.SIGCHLD, signal.SIGTSTP):
             signal.signal(s, lambda *a: None)
         signal.set_wakeup_fd(self.wake[1], warn_on_full_buffer=False)
-        signal.pthread_sigmask(signal.SIG_SETMASK, old_mask - {signal.SIGCHLD, *_CAUGHT})
+        signal.pthread_sigmask(signal.SIG_SETMASK,
+                               old_mask - {signal.SIGCHLD, signal.SIGTSTP, *_CAUGHT})
         while True:
             if self._reap(os.WNOHANG):
                 return self._finished()
@@ -190,7 +192,18 @@ class _Parent:
                 for b in os.read(self.wake[0], 256):
                     if b in _CAUGHT and sig is None:
                         sig = b
+                    elif b == signal.SIGTSTP and sig is None:
+                        self._suspend()
         return sig
+
+    def _suspend(self) -> None:
+        """Ctrl-Z reaches this process (the terminal's foreground group): stop the run's
+        group too, stop, and continue it when this process is continued."""
+        with contextlib.suppress(ProcessLookupError, PermissionError):
+            os.killpg(self.pid, signal.SIGSTOP)
+        os.kill(os.getpid(), signal.SIGSTOP)  # returns once continued (fg, bg, SIGCONT)
+        with contextlib.suppress(ProcessLookupError, PermissionError):
+            os.killpg(self.pid, signal.SIGCONT)
 
     def _drain(self) -> None:
         while self.fd is not None:
