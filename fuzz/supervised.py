@@ -108,9 +108,9 @@ def _read_time(p: Path) -> float | None:
         return None
 
 
-def run_case(case: dict[str, Any], base: Path) -> None:
-    """Run one case in a fresh folder under ``base``; AssertionError names a broken
-    invariant."""
+def run_case(case: dict[str, Any], base: Path) -> float:
+    """Run one case in a fresh folder under ``base``; return the seconds from the signal
+    to the program's end. AssertionError names a broken invariant."""
     from fabkit._util.fileio import OutputDir
     work = Path(tempfile.mkdtemp(dir=base, prefix="fz-sup-"))
     out = work / "out"
@@ -174,6 +174,7 @@ def run_case(case: dict[str, Any], base: Path) -> None:
             pass
         else:
             raise AssertionError("a process of the run was still alive")
+        return took
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
@@ -200,17 +201,20 @@ def main() -> int:
     rng = random.Random(a.seed)
     bad = 0
     kinds: dict[str, int] = {}
+    took: dict[str, list[float]] = {}
     for i in range(a.cases):
         case = random_case(rng)
         kinds[case["stall"]] = kinds.get(case["stall"], 0) + 1
         try:
-            run_case(case, Path(a.base))
+            took.setdefault(case["stall"], []).append(run_case(case, Path(a.base)))
         except AssertionError as exc:
             bad += 1
             print(f"case {i} {case}: {exc} -> {save_case(case)}")
             if not a.keep_going:
                 return 1
-    print(f"{a.cases} cases ({kinds}), {bad} failed")
+    spread = "; signal to exit (median / max s): " + ", ".join(
+        f"{k} {sorted(v)[len(v) // 2]:.2f} / {max(v):.2f}" for k, v in sorted(took.items()))
+    print(f"{a.cases} cases ({kinds}), {bad} failed{spread}")
     return 1 if bad else 0
 
 
