@@ -11,6 +11,12 @@ the process is still alive :data:`GRACE` seconds later (a stage that neither pol
 flag nor lets the handler run), it removes the staging folders of the open output
 folders and ends the process with exit code 130 — never inside a commit, which is
 completed or undone first (the next run finishes the recovery if even that is cut).
+
+A thread cannot run while a compiled call holds the GIL (potpourri3d, OCP, parts of
+scipy), so the ``fabkit`` program does not rely on the watchdog alone: it runs the work
+in a child process under an idle supervisor (:mod:`fabkit._util.supervise`) that ends it
+within a second whatever it is doing; this handler and the watchdog run in that child.
+SIGINT gets the same handler: both are held back inside a commit.
 """
 
 from __future__ import annotations
@@ -39,7 +45,7 @@ COMMIT_WAIT = 30.0
 
 def _handler(signum: int, frame: Any) -> None:
     global _TERMINATED
-    _TERMINATED = True
+    _TERMINATED = _TERMINATED or signum == signal.SIGTERM
     request_stop()
     from fabkit._util.fileio import defer_interrupt
     if defer_interrupt():  # inside a commit: raised when it is complete
@@ -59,6 +65,11 @@ def install(watchdog: bool = False) -> None:
     if threading.current_thread() is not threading.main_thread():
         return
     signal.signal(signal.SIGTERM, _handler)
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        # Ctrl-C (or the supervisor passing it on) is also held back inside a commit:
+        # Python's own handler raised KeyboardInterrupt there when a thread other than
+        # the main one took the signal, and cut the commit between its last renames
+        signal.signal(signal.SIGINT, _handler)
     if watchdog and not _WATCHDOG:
         _start_watchdog()
 
@@ -109,7 +120,9 @@ def _watch(fd: int) -> None:
         shutil.rmtree(st, ignore_errors=True)
     with contextlib.suppress(OSError, ValueError):
         if not _REPORTED:
-            sys.stderr.write("error: interrupted; the output folder was left as it was\n")
+            sys.stderr.write((fileio.InterruptedAfterCommit.LINE if fileio.completed_last()
+                              else "error: interrupted; the output folder was left as it "
+                                   "was") + "\n")
         sys.stderr.flush()
     os._exit(130)
 
@@ -120,10 +133,14 @@ def reset() -> None:
     _TERMINATED = _REPORTED = False
 
 
-def mark_reported() -> None:
-    """The command printed its ``error: interrupted`` line (the watchdog prints none)."""
+def mark_reported(notify: bool = True) -> None:
+    """The command prints its ``error: interrupted`` line (the watchdog prints none);
+    with ``notify``, it has printed it (the supervisor prints none either)."""
     global _REPORTED
     _REPORTED = True
+    if notify:
+        from fabkit._util import supervise
+        supervise.notify("M")
 
 
 def terminated() -> bool:
