@@ -83,6 +83,36 @@ def test_loose_eq9_solve_of_a_drag_keeps_the_exact_path(monkeypatch):
         assert gap <= 2.0 * bound, (gap, bound)
 
 
+def test_predicted_newton_start_keeps_the_design_and_saves_iterations(monkeypatch):
+    """DRAG_PREDICT: Newton starts from the last correction scaled to the step (#23).
+
+    The prediction is a normal vector, so the chord Newton ends on the same point of
+    c = 0 as from X + Δx; two end states that both meet |c|∞ <= tol differ along the
+    normal space by at most tol/σ_min(J) each (σ_min the smallest non-zero singular
+    value, from a dense SVD here), 2·tol/σ_min per update, summed over the updates.
+    """
+    import fabkit.studio.session as ss
+
+    def run(predict: bool) -> tuple[list[np.ndarray], int, StudioSession]:
+        monkeypatch.setattr(ss, "DRAG_PREDICT", predict)
+        s = StudioSession(load_design(generate=MIURA))
+        x0 = np.array(s.solver.X[K])
+        states, its = [], 0
+        for i in range(1, 9):
+            s.drag(K, x0 + 0.3 * i * _dir())
+            its += s.solver.last_newton
+            states.append(np.array(s.solver.X))
+        return states, its, s
+
+    fast, its_fast, s = run(True)
+    ref, its_ref, _ = run(False)
+    sv = np.linalg.svd(s.solver.jacobian().toarray(), compute_uv=False)
+    spread = s.solver.tol / sv[sv > 1e-12 * sv[0]].min()
+    for i, (a, b) in enumerate(zip(fast, ref)):
+        assert np.linalg.norm(a - b) <= 2.0 * (i + 1) * spread
+    assert its_fast < its_ref, (its_fast, its_ref)
+
+
 def test_pins_stay_and_undo_redo_are_exact(session):
     X0 = np.array(session.solver.X)
     session.toggle_pin(K + 1)
@@ -220,6 +250,26 @@ def test_api_state_and_errors(server):
     code, r = server.post("/api/open", {"path": "/nonexistent/x.fold"})
     assert code == 400 and "x.fold" in r["error"]
     assert server.get("/api/state")["version"] == st["version"]  # nothing changed
+
+
+def test_api_drag_f32_reply_is_the_state(server):
+    # the page's light reply: base64 little-endian float32 (n, 3), read back with numpy
+    import base64
+    st = server.get("/api/state")
+    k = 4 * 9 + 4
+    target = np.asarray(st["vertices"][k]) + np.array([0.0, 0.0, 1.0])
+    code, r = server.post("/api/drag", {"vertex": k, "target": target.tolist(),
+                                        "begin": True, "encoding": "f32"})
+    assert code == 200 and r["moved"] and "vertices" not in r, r
+    X32 = np.frombuffer(base64.b64decode(r["vertices_f32"]), dtype="<f4").reshape(-1, 3)
+    X = np.asarray(server.get("/api/state")["vertices"])
+    assert X32.shape == X.shape and np.abs(X - st["vertices"]).max() > 0.1
+    # float32 rounds to 2^-24 of each value (6e-8): 1e-7 of the largest coordinate
+    np.testing.assert_allclose(X32, X, rtol=0, atol=1e-7 * np.abs(X).max())
+    code, r = server.post("/api/drag", {"vertex": k, "target": target.tolist(),
+                                        "encoding": "f16"})
+    assert code == 400 and "'f16'" in r["error"] and "f32" in r["error"]
+    server.post("/api/undo", {})
 
 
 def test_api_export_runs_the_origami_pipeline(server, tmp_path):

@@ -245,6 +245,8 @@ class DesignSolver(_NormalSolves):
         self._state_jac: tuple[NDArray[np.float64], sp.csr_matrix, sp.csr_matrix] | None = None
         self._refactor = False
         self._warm: dict[tuple[int, bytes], NDArray[np.float64]] = {}
+        #: the last step ``dx`` and the Newton correction that followed it (predict=True)
+        self._last_move: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
 
     # -- state -------------------------------------------------------------------------
     @property
@@ -366,6 +368,7 @@ class DesignSolver(_NormalSolves):
         violations may not converge (:class:`SolverError`).
         """
         self._X = _readonly(self.newton(self._X))
+        self._last_move = None
         return self._X
 
     def step(self, dx0: ArrayLike, max_halvings: int = 6) -> NDArray[np.float64]:
@@ -449,25 +452,58 @@ class DesignSolver(_NormalSolves):
         self.limit = why
         return best
 
-    def _advance(self, dx: NDArray[np.float64], max_halvings: int = 6) -> NDArray[np.float64]:
+    def _advance(self, dx: NDArray[np.float64], max_halvings: int = 6,
+                 predict: bool = False) -> NDArray[np.float64]:
         """Move by the (valid, first-order) ``dx`` and Newton back to ``c = 0``.
 
         With :class:`ThickPanels` the step is cut back to the last state the thick
         panels can be built from (:attr:`limit` then says which limit stopped it).
+
+        ``predict=True`` (a drag, steps one after another along a smooth path):
+        Newton starts from ``X + dx`` plus the correction of the previous step
+        scaled by ``τ²`` (:meth:`_predicted_start`): the residual of a first-order
+        step is second order, ``c(X + dx) ≈ ½ dxᵀ ∇²c dx``, so consecutive steps in
+        about the same direction need about the same correction, times the square of
+        their length ratio. It is a normal vector (a sum of ``J0ᵀ y`` of the chord
+        iterations), so the chord Newton ends where it would from ``X + dx``; it only
+        starts nearer. It is used only when it lowers ``|c|∞`` at the start.
         """
         for _ in range(max_halvings + 1):
+            start = self._X + dx
             try:
-                x = self.newton(self._X + dx)
+                x = self.newton(self._predicted_start(dx, start) if predict else start)
             except SolverError:
                 dx = 0.5 * dx
                 self._factor = None
                 continue
             if self.thick is not None:
                 x = self._limit_step(x, dx)
+            self._last_move = (dx, x - start)
             self._X = _readonly(x)
             return self._X
         raise SolverError(f"step failed even after halving it {max_halvings} times; the "
                           "state may be at a singular configuration (a flat state?)")
+
+    def _predicted_start(self, dx: NDArray[np.float64], start: NDArray[np.float64]
+                         ) -> NDArray[np.float64]:
+        """``start`` + the last Newton correction scaled by ``τ² = (dx·dx_prev / |dx_prev|²)²``
+        when the last step went in about the same direction (cosine > 0.9) and the
+        prediction lowers ``|c|∞``; else ``start``."""
+        last = self._last_move
+        if last is None or last[0].shape != dx.shape:
+            return start
+        pdx, corr = last
+        n0 = float(np.vdot(pdx, pdx))
+        n1 = float(np.vdot(dx, dx))
+        if n0 == 0.0 or n1 == 0.0:
+            return start
+        dot = float(np.vdot(dx, pdx))
+        if dot <= 0.9 * math.sqrt(n0 * n1):
+            return start
+        guess = start + (dot / n0) ** 2 * corr
+        e_guess = float(np.abs(self.constraints.residual(guess)).max())
+        e_start = float(np.abs(self.constraints.residual(start)).max())
+        return guess if e_guess < e_start else start
 
     def to_crease_mesh(self, X: ArrayLike | None = None) -> Any:
         """A new CreaseMesh with the current (or given) design state as reference.

@@ -179,16 +179,21 @@ def state_routes(ctx: StudioContext) -> list[BaseRoute]:
 
 
 def drag_routes(ctx: StudioContext) -> list[BaseRoute]:
-    """``POST /api/drag`` ``{vertex, target, mode, begin}``: one drag update and the light
-    state (vertices, residuals) with ``moved``, ``steps`` and the solver's ``message``."""
+    """``POST /api/drag`` ``{vertex, target, mode, begin, encoding}``: one drag update and
+    the light state (vertices, residuals) with ``moved``, ``steps`` and the solver's
+    ``message``; ``encoding="f32"`` sends ``vertices_f32`` (base64 float32, see
+    :meth:`StudioSession.state`) instead of ``vertices``."""
     session = ctx.session
 
     def drag(body: dict[str, Any], request: Request) -> Any:
+        enc = str(body.get("encoding", "list"))
+        if enc not in ("list", "f32"):  # before the move: a refused request changes nothing
+            raise InvalidInput(f"vertex encoding must be 'list' or 'f32', got {enc!r}")
         if body.get("begin"):
             session.checkpoint()
         r = session.drag(body.get("vertex"), body.get("target"),  # type: ignore[arg-type]
                          str(body.get("mode", "project")))
-        out = session.state(full=False)
+        out = session.state(full=False, encoding=enc)
         out.update({"moved": r.moved, "steps": r.steps, "message": r.message})
         return out
 

@@ -44,6 +44,10 @@ MAX_STEP = 0.02
 #: the solver's 1e-6 by ~1e-5 of the cursor move (tests/test_studio.py). With a
 #: stale preconditioner on a 32×32 Miura it halves the CG iterations of an update.
 DRAG_NORMAL_ATOL = 1e-3
+#: Start each drag update's Newton correction from the previous update's correction
+#: scaled to this step (:meth:`fabkit.origami.DesignSolver._advance`, ``predict``): the
+#: same end state, about half a chord iteration less per update on a 32×32 Miura.
+DRAG_PREDICT = True
 
 
 def load_design(path: str | os.PathLike[str] | None = None, generate: str | None = None,
@@ -252,7 +256,7 @@ class StudioSession:
                                    MAX_STEP * self.diagonal / max(float(np.abs(dx).max()),
                                                                   1e-300))
                         dx = dx * gain
-                    s._advance(dx)
+                    s._advance(dx, predict=DRAG_PREDICT)
                     done += 1
             except (SolverError, GeometryError) as exc:
                 self.message = (f"the drag is out of reach there: {exc}; the design stays at "
@@ -443,13 +447,24 @@ class StudioSession:
                 "assignment": [str(a) for a in cm.edges_assignment],
                 "kind": [str(k) for k in cm.edges_kind]}
 
-    def state(self, full: bool = True) -> dict[str, Any]:
-        """The JSON the page draws (``vertices`` = the design state, ``residual`` = max |c|)."""
+    def state(self, full: bool = True, encoding: str = "list") -> dict[str, Any]:
+        """The JSON the page draws (``vertices`` = the design state, ``residual`` = max |c|).
+
+        ``encoding="f32"`` (the light state of a drag update, ``full=False`` only):
+        ``vertices_f32`` instead of ``vertices``, the (n, 3) state as base64 of
+        little-endian float32, row-major — what the page draws (three.js keeps float32
+        positions) at a tenth of the JSON time of the list of lists.
+        """
+        if encoding not in ("list", "f32"):
+            raise InvalidInput(f"vertex encoding must be 'list' or 'f32', got {encoding!r}")
         with self.lock:
             X = np.asarray(self.solver.X)
             res, groups = self._residuals()
+            verts: dict[str, Any] = (
+                {"vertices_f32": _f32_base64(X)} if encoding == "f32" and not full
+                else {"vertices": X.tolist()})
             out: dict[str, Any] = {
-                "version": self.version, "vertices": X.tolist(),
+                "version": self.version, **verts,
                 "residual": res, "residuals": groups, "pins": sorted(self.pins),
                 "planes": [list(p[0]) for p in self.planes], "rigid": self.rigid,
                 "can_undo": bool(self.undo_stack), "can_redo": bool(self.redo_stack),
@@ -544,6 +559,12 @@ class StudioSession:
             report = run_job(job, outp)
         return {"out": str(outp), "summary": report.get("summary", {}),
                 "files": [f["path"] for f in report.get("files", [])]}
+
+
+def _f32_base64(X: NDArray[np.float64]) -> str:
+    """(n, 3) coordinates as base64 of little-endian float32, row-major."""
+    import base64
+    return base64.b64encode(np.ascontiguousarray(X, dtype="<f4").tobytes()).decode("ascii")
 
 
 def _plane_coords(P: Any) -> list[list[float]]:

@@ -217,6 +217,20 @@ function readouts(st) {
   $("target").textContent = st.target ? "target: " + st.target : "no target surface";
 }
 
+function decodeF32(b64) {
+  // (n, 3) vertices from base64 of little-endian float32, row-major (POST /api/drag)
+  const bin = atob(b64);
+  const bytes = new Uint8Array(bin.length);
+  for (let i = 0; i < bin.length; i++) bytes[i] = bin.charCodeAt(i);
+  const dv = new DataView(bytes.buffer);
+  const n = bytes.length / 12, X = new Array(n);
+  for (let i = 0; i < n; i++) {
+    X[i] = [dv.getFloat32(12 * i, true), dv.getFloat32(12 * i + 4, true),
+            dv.getFloat32(12 * i + 8, true)];
+  }
+  return X;
+}
+
 function applyState(st, full, reframe = false) {
   if (full) {
     const first = !S || reframe;
@@ -231,6 +245,10 @@ function applyState(st, full, reframe = false) {
     atDesign = true;
     draw2d();
   } else {
+    if (st.vertices_f32 !== undefined) {
+      st.vertices = decodeF32(st.vertices_f32);
+      delete st.vertices_f32;
+    }
     Object.assign(S, st);
     setPositions(st.vertices);
   }
@@ -324,7 +342,8 @@ renderer.domElement.addEventListener("pointermove", (ev) => {
 
 async function pump() {
   if (inFlight || !pending) return;
-  const body = { ...pending, mode: $("drag-mode").value, begin };
+  // the reply's vertices as base64 float32 (what three.js draws), not a list of lists
+  const body = { ...pending, mode: $("drag-mode").value, begin, encoding: "f32" };
   pending = null; inFlight = true;
   begin = false;
   try {
