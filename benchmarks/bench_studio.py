@@ -86,8 +86,10 @@ def bench_session(N: int, updates: int, before: bool = False
     except ImportError:  # an older fabkit (benchmarking the solver before the studio)
         return None
     saved = getattr(ss, "DRAG_NORMAL_ATOL", None)
+    saved_p = getattr(ss, "DRAG_PREDICT", None)
     if before:
         ss.DRAG_NORMAL_ATOL = 0.0  # type: ignore[attr-defined]  # the solver's 1e-6
+        ss.DRAG_PREDICT = False  # type: ignore[attr-defined]
     try:
         k = (N // 2) * (N + 1) + N // 2
         x0 = np.array(s.solver.X[k])
@@ -96,12 +98,69 @@ def bench_session(N: int, updates: int, before: bool = False
 
         def update(i: int) -> None:
             s.drag(k, x0 + (i + 2) * step)
-            json.dumps(s.state(full=False))
+            json.dumps(s.state(full=False, encoding="f32"))
         t = _time(update, updates)
     finally:
         if saved is not None:
             ss.DRAG_NORMAL_ATOL = saved  # type: ignore[attr-defined]
+        if saved_p is not None:
+            ss.DRAG_PREDICT = saved_p  # type: ignore[attr-defined]
     return t, float(s.state(full=False)["residual"])
+
+
+def profile_session(N: int, updates: int) -> dict[str, float] | None:
+    """Where one studio drag update spends its time: cProfile over ``updates`` updates
+    (``StudioSession.drag`` + the JSON of the page's reply), per update, in ms of the
+    profiled run (of CPU time (profiling adds some), with the counts of the work done."""
+    import cProfile
+    import json
+    import pstats
+    m, X = _mesh(N)
+    try:
+        import fabkit.studio.session as ss
+        s = ss.StudioSession(m.with_coords(X))
+    except ImportError:
+        return None
+    k = (N // 2) * (N + 1) + N // 2
+    x0 = np.array(s.solver.X[k])
+    step = 0.0005 * s.diagonal * _direction()
+    s.drag(k, x0 + step)
+    sol = s.solver
+    f0, p0 = sol.factorizations, sol.pcg_iterations
+    newton = [0]
+
+    def run() -> None:
+        for i in range(updates):
+            s.drag(k, x0 + (i + 2) * step)
+            newton[0] += sol.last_newton
+            json.dumps(s.state(full=False, encoding="f32"))
+    prof = cProfile.Profile(time.process_time)  # CPU time: the machine may be shared
+    w = time.process_time()
+    prof.runcall(run)
+    total = time.process_time() - w
+    st = pstats.Stats(prof)
+
+    def cum(name: str, file: str = "fabkit") -> tuple[float, int]:
+        t, n = 0.0, 0
+        for (fn, _line, func), (_cc, nc, _tt, ct, _callers) in st.stats.items():  # type: ignore[attr-defined]
+            if func == name and file in fn:
+                t += ct
+                n += nc
+        return t, n
+    t_proj, _ = cum("project")
+    t_adv, _ = cum("_advance")
+    t_fact, n_fact = cum("__init__", "design_linalg")
+    t_lu, n_lu = cum("<method 'solve' of 'SuperLU' objects>", "")
+    t_val, n_val = cum("_values")
+    t_state, _ = cum("state", "studio")
+    t_dump, _ = cum("dumps", "json")
+    u = 1e3 / updates
+    return {"total": total * u, "project": t_proj * u, "newton": t_adv * u,
+            "factor": t_fact * u, "lu_solve": t_lu * u, "eval": t_val * u,
+            "json": (t_state + t_dump) * u, "n_factor": n_fact / updates,
+            "n_lu": n_lu / updates, "n_eval": n_val / updates,
+            "newton_it": newton[0] / updates, "pcg_it": (sol.pcg_iterations - p0) / updates,
+            "factorizations": (sol.factorizations - f0) / updates}
 
 
 def _proc_cpu(pid: int) -> float:
@@ -148,7 +207,8 @@ def bench_http(N: int, updates: int) -> tuple[dict[str, float], float] | None:
             wall, cpu, res = [], [], 0.0
             for i in range(updates):
                 w, c = time.perf_counter(), _proc_cpu(proc.pid)
-                r = call("api/drag", {"vertex": k, "target": (x0 + (i + 2) * step).tolist()})
+                r = call("api/drag", {"vertex": k, "target": (x0 + (i + 2) * step).tolist(),
+                                      "encoding": "f32"})
                 wall.append(time.perf_counter() - w)
                 cpu.append(_proc_cpu(proc.pid) - c)
                 res = max(res, float(r["residual"]))
@@ -219,6 +279,20 @@ def main() -> None:
     if dense:
         print(f"{'dense pinv peer (one update)':44s} {1e3 * dense['wall']:8.1f} "
               f"{1e3 * dense['cpu']:8.1f} {1.0 / dense['cpu']:9.2f} {dense['residual']:9.1e}")
+    prof = profile_session(N, a.updates)
+    if prof is not None:
+        print(f"\none studio update, cProfile ({prof['total']:.1f} ms cpu per update profiled):")
+        print(f"  Eq. 9 solve (project, PCG on the stale factor)   {prof['project']:6.1f} ms  "
+              f"({prof['pcg_it']:.1f} PCG iterations)")
+        print(f"  Newton correction (_advance, chord iterations)   {prof['newton']:6.1f} ms  "
+              f"({prof['newton_it']:.1f} iterations)")
+        print(f"    of both: factorisations of J Jᵀ (SuperLU)      {prof['factor']:6.1f} ms  "
+              f"({prof['n_factor']:.2f} per update)")
+        print(f"    of both: LU back-substitutions                 {prof['lu_solve']:6.1f} ms  "
+              f"({prof['n_lu']:.1f} per update)")
+        print(f"    of both: c(x) / Jacobian values (kernel)       {prof['eval']:6.1f} ms  "
+              f"({prof['n_eval']:.1f} per update)")
+        print(f"  light state + JSON of the reply (f32 vertices)   {prof['json']:6.1f} ms")
     step = rows[0][1]["cpu"]
     print("studio update / DesignSolver.step (cpu, same run): " + ", ".join(
         f"{name.split(' (')[0]} {t['cpu'] / step:.2f}" for name, t, _ in rows[2:]))

@@ -135,3 +135,66 @@ def test_compiled_constraints_equal_the_numpy_ones() -> None:
     c_only = dc._kernel_values(Y, False)
     assert c_only is not None and np.abs(c_only[0] - ref[0]).max() <= 1e-13
     _ = RigidBars  # the bar rows above are the RigidBars constraint's rows
+
+
+def test_refactorisation_in_the_first_order_is_the_same_factor() -> None:
+    """A fresh factor after the first reuses its order and J Jᵀ structure (#23).
+
+    The pattern is made at the generator's (symmetric) state, the refactorisation is
+    at a dragged one, where entries of J Jᵀ that cancel to 0.0 at the first are not
+    zero. Same fill (the order is kept) and both back-substitutions solve their
+    J Jᵀ y = b to the accuracy of a factor of J Jᵀ + εI. A Jacobian
+    of another structure (a pinned vertex drops columns) gets its own pattern.
+    """
+    pytest.importorskip("numba")
+    m, X = _miura(6)
+    s = DesignSolver(m, X)
+    _, J = s._free_jac(s.X)
+    first = s._new_factor(J, s._transpose(J))
+    dx0 = np.zeros_like(X)
+    dx0[3 * 7 + 3] = [0.3, -0.2, 0.5]
+    for _ in range(3):
+        s.step(dx0)
+    _, J2 = s._free_jac(s.X)
+    assert s._pattern is not None and s._pattern.matches(J2)
+    again = s._new_factor(J2, s._transpose(J2))    # numeric only, in the first order
+    assert type(first.lu).__name__ == "SuperLU" and type(again.lu).__name__ == "_PermutedLU"
+    assert again.lu.lu.L.nnz + again.lu.lu.U.nnz == first.lu.L.nnz + first.lu.U.nnz
+    b = np.random.default_rng(3).standard_normal(J.shape[0])
+    for Jk, f in ((J, first), (J2, again)):
+        A = (Jk @ Jk.T).toarray()
+        y = f.lu.solve(b)
+        # the factor is of A + εI (ε y exactly) and an LU is backward stable
+        # (n·ulp·|A|·|y|, n the order); 2× margin
+        ny = np.linalg.norm(y)
+        bound = 2.0 * (f.eps + len(b) * 2.2e-16 * np.linalg.norm(A, 2)) * ny
+        assert np.linalg.norm(A @ y - b) <= bound
+    Jp = DesignSolver(m, X, constraints=[origami.Pin([0])])
+    _, J3 = Jp._free_jac(Jp.X)
+    assert not s._pattern.matches(J3)
+
+
+def test_normal_pattern_is_the_structure_not_the_values() -> None:
+    """J Jᵀ values in the fixed pattern are exact for any values of J's structure.
+
+    The pattern is made from a Jacobian whose row 0 is all zeros (its products vanish,
+    as entries that cancel at a symmetric state do); the values of another J of the
+    same structure must still land in it, and equal the dense product.
+    """
+    pytest.importorskip("numba")
+    import scipy.sparse as sp
+
+    from fabkit.origami._design_kernels import normal_kernel
+    from fabkit.origami.design_linalg import _NormalPattern
+    m, X = _miura(6)
+    s = DesignSolver(m, X)
+    _, J = s._free_jac(s.X)
+    rng = np.random.default_rng(5)
+    zero = J.copy()
+    zero.data[zero.indptr[0]:zero.indptr[1]] = 0.0
+    pat = _NormalPattern(zero, zero.T.tocsr(), normal_kernel())
+    Jr = sp.csr_matrix((rng.standard_normal(J.nnz), J.indices, J.indptr), shape=J.shape)
+    vals = pat.values(Jr, Jr.T.tocsr())
+    got = sp.csr_matrix((vals, pat.a_indices, pat.a_indptr), shape=(J.shape[0],) * 2)
+    want = (Jr @ Jr.T).toarray()
+    np.testing.assert_allclose(got.toarray(), want, rtol=0, atol=1e-13 * np.abs(want).max())

@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 
 from fabkit._util.jit import njit_or_none
 
-__all__ = ["values_kernel"]
+__all__ = ["normal_kernel", "values_kernel"]
 
 
 def values_kernel() -> Any:
@@ -156,3 +156,31 @@ def _values_kernel(x: NDArray[np.float64], cv: NDArray[np.int64], corners: NDArr
             v_out[base + 6 + ax] = ga[ax]
             v_out[base + 9 + ax] = gb[ax]
     return bad
+
+
+def normal_kernel() -> Any:
+    """The jitted :func:`_normal_values`, or None when numba is not installed."""
+    return njit_or_none(_normal_values)
+
+
+def _normal_values(jp: NDArray[np.int32], ji: NDArray[np.int32], jx: NDArray[np.float64],
+                   tp: NDArray[np.int32], ti: NDArray[np.int32], tx: NDArray[np.float64],
+                   ap: NDArray[np.int64], ai: NDArray[np.int64], work: NDArray[np.float64],
+                   out: NDArray[np.float64]) -> None:  # pragma: no cover
+    """Values of ``A = J Jᵀ`` into the fixed CSR structure ``(ap, ai)`` of ``A``.
+
+    ``(jp, ji, jx)`` is ``J`` (CSR), ``(tp, ti, tx)`` is ``Jᵀ`` (CSR); row ``i`` of
+    ``A`` is ``Σ_k J[i, k] Jᵀ[k, :]``, accumulated in the dense ``work`` (zero on entry
+    and on exit) and gathered into ``out[ap[i]:ap[i + 1]]``.
+    """
+    n = ap.shape[0] - 1
+    for i in range(n):
+        for p in range(jp[i], jp[i + 1]):
+            k = ji[p]
+            v = jx[p]
+            for q in range(tp[k], tp[k + 1]):
+                work[ti[q]] += v * tx[q]
+        for s in range(ap[i], ap[i + 1]):
+            j = ai[s]
+            out[s] = work[j]
+            work[j] = 0.0

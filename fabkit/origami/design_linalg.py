@@ -13,6 +13,7 @@ of a drag and solves the next updates by CG preconditioned with it
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -21,6 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from fabkit._util.arrays import as_float_array
 from fabkit.errors import SolverError
+from fabkit.origami._design_kernels import normal_kernel
 from fabkit.origami.design_constraints import DesignConstraints
 from fabkit.origami.topology import DesignTopology
 
@@ -41,25 +43,122 @@ PCG_MAX = 30
 PCG_REFACTOR = 6
 
 
+class _NormalPattern:
+    """``J Jᵀ + εI`` for one sparsity structure of ``J``: the structure, the fill-reducing
+    order and the numeric product, so a refactorisation is numeric only.
+
+    The first factorisation orders the columns by minimum degree on ``A + Aᵀ``
+    (SuperLU ``MMD_AT_PLUS_A``); later ones factorise ``P A Pᵀ`` in that order
+    (``NATURAL``: the same fill, no new ordering), with the values of ``A`` computed
+    by :func:`~fabkit.origami._design_kernels._normal_values` straight into the
+    permuted CSC structure (``A`` is symmetric: its CSR is its CSC). On a 32×32 Miura
+    this saves the ordering (~5 of ~45 ms) and the sparse product, format
+    conversions and ``+ εI`` (~5 ms) of each factorisation.
+    """
+
+    def __init__(self, J: sp.csr_matrix, JT: sp.csr_matrix, kernel: Any) -> None:
+        self.kernel = kernel
+        self.shape = J.shape
+        self.j_indptr, self.j_indices = J.indptr.copy(), J.indices.copy()
+        # the structure of J Jᵀ from ones: scipy's product drops the entries that cancel
+        # to 0.0 at this state (symmetric states have exact zeros), later states need them
+        ones = sp.csr_matrix((np.ones(J.nnz), J.indices, J.indptr), shape=J.shape)
+        A = (ones @ ones.T).tocsr()
+        A = (A + sp.identity(A.shape[0], format="csr")).tocsr()  # the diagonal in the pattern
+        A.sort_indices()
+        self.a_indptr = A.indptr.astype(np.int64)
+        self.a_indices = A.indices.astype(np.int64)
+        self.work = np.zeros(A.shape[0])
+        self.q: NDArray[np.int64] | None = None  # the order, after the first factorisation
+        self.perm = np.zeros(0, dtype=np.int64)
+        self.p_indptr = self.p_indices = np.zeros(0, dtype=np.int32)
+        self.p_diag = np.zeros(0, dtype=np.int64)
+
+    def matches(self, J: sp.csr_matrix) -> bool:
+        """Whether ``J`` has the structure this pattern was made for."""
+        return bool(J.shape == self.shape and np.array_equal(J.indptr, self.j_indptr)
+                    and np.array_equal(J.indices, self.j_indices))
+
+    def values(self, J: sp.csr_matrix, JT: sp.csr_matrix) -> NDArray[np.float64]:
+        """The data of ``A = J Jᵀ`` in the CSR structure ``(a_indptr, a_indices)``."""
+        out = np.empty(len(self.a_indices))
+        self.kernel(J.indptr, J.indices, J.data, JT.indptr, JT.indices, JT.data,
+                    self.a_indptr, self.a_indices, self.work, out)
+        return out
+
+    def set_order(self, perm_c: NDArray[np.int32]) -> None:
+        """Keep SuperLU's column order: ``P A Pᵀ`` takes row / column ``q[i]`` of ``A``
+        to ``i`` (``q = argsort(perm_c)``); its structure and the data map are fixed."""
+        n = len(self.a_indptr) - 1
+        self.q = np.argsort(perm_c).astype(np.int64)
+        idx = sp.csr_matrix((np.arange(1, len(self.a_indices) + 1, dtype=np.float64),
+                             self.a_indices, self.a_indptr), shape=(n, n))
+        P = idx[self.q][:, self.q].tocsc()
+        P.sort_indices()
+        self.perm = P.data.astype(np.int64) - 1  # exact: nnz << 2^53
+        self.p_indptr, self.p_indices = P.indptr, P.indices
+        cols = np.repeat(np.arange(n), np.diff(P.indptr))
+        self.p_diag = np.nonzero(P.indices == cols)[0]
+
+
+class _PermutedLU:
+    """``solve(b)`` of ``A y = b`` from the LU of ``P A Pᵀ`` (``q`` the order)."""
+
+    def __init__(self, lu: Any, q: NDArray[np.int64]) -> None:
+        self.lu, self.q = lu, q
+
+    def solve(self, b: NDArray[np.float64]) -> NDArray[np.float64]:
+        y = np.empty_like(b)
+        y[self.q] = self.lu.solve(np.ascontiguousarray(b[self.q]))
+        return y
+
+
 class _NormalFactor:
-    """Sparse LU of ``J Jᵀ + εI`` used as an (iteratively refined) solver for ``J Jᵀ y = b``."""
+    """Sparse LU of ``J Jᵀ + εI`` used as an (iteratively refined) solver for ``J Jᵀ y = b``.
+
+    ``pattern`` (a :class:`_NormalPattern` of this ``J``'s structure): the product
+    and the order of its first factorisation are reused.
+    """
 
     def __init__(self, J: sp.csr_matrix, regularization: float,
-                 JT: sp.csr_matrix | None = None) -> None:
+                 JT: sp.csr_matrix | None = None, pattern: _NormalPattern | None = None
+                 ) -> None:
         self.J = J
         self.JT = J.T.tocsr() if JT is None else JT
+        if pattern is not None and pattern.q is not None:
+            self._factor_ordered(pattern, regularization)
+            return
         A = (J @ J.T).tocsc()
         diag = A.diagonal()
         scale = float(diag.mean()) if diag.size else 1.0
         self.scale = max(scale, 1e-300)
         self.eps = regularization * self.scale
         A = A + self.eps * sp.identity(A.shape[0], format="csc")
+        lu = self._splu(A, "MMD_AT_PLUS_A")
+        self.lu: Any = lu
+        if pattern is not None:
+            pattern.set_order(lu.perm_c)
+
+    @staticmethod
+    def _splu(A: sp.csc_matrix, order: str) -> Any:
         try:
-            self.lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                                options={"SymmetricMode": True})
+            return spla.splu(A, permc_spec=order, diag_pivot_thresh=0.0,
+                             options={"SymmetricMode": True})
         except RuntimeError as exc:  # pragma: no cover - εI keeps A nonsingular
             raise SolverError(f"factorising J Jᵀ failed ({exc}); the constraints are "
                               "degenerate at this state") from None
+
+    def _factor_ordered(self, pat: _NormalPattern, regularization: float) -> None:
+        assert pat.q is not None
+        data = pat.values(self.J, self.JT)[pat.perm]
+        diag = data[pat.p_diag]
+        scale = float(diag.mean()) if diag.size else 1.0
+        self.scale = max(scale, 1e-300)
+        self.eps = regularization * self.scale
+        data[pat.p_diag] += self.eps
+        n = len(pat.p_indptr) - 1
+        Ap = sp.csc_matrix((data, pat.p_indices, pat.p_indptr), shape=(n, n))
+        self.lu = _PermutedLU(self._splu(Ap, "NATURAL"), pat.q)
 
     def solve_many(self, J: sp.csr_matrix, JT: sp.csr_matrix, B: NDArray[np.float64],
                    rtol: float = 1e-12) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
@@ -181,6 +280,23 @@ class _NormalSolves:
     _state_jac: tuple[NDArray[np.float64], sp.csr_matrix, sp.csr_matrix] | None
     _refactor: bool
     _warm: dict[tuple[int, bytes], NDArray[np.float64]]
+    _pattern: _NormalPattern | None = None
+
+    def _new_factor(self, J: sp.csr_matrix, JT: sp.csr_matrix) -> _NormalFactor:
+        """A fresh :class:`_NormalFactor` of ``J Jᵀ`` (numeric only after the first)."""
+        return _NormalFactor(J, self.regularization, JT, self._normal_pattern(J, JT))
+
+    def _normal_pattern(self, J: sp.csr_matrix, JT: sp.csr_matrix) -> _NormalPattern | None:
+        """The :class:`_NormalPattern` of ``J``'s structure (made on first use; None
+        without numba: every factorisation then orders and multiplies afresh)."""
+        pat = self._pattern
+        if pat is not None and pat.matches(J):
+            return pat
+        kern = normal_kernel()
+        if kern is None:
+            return None
+        self._pattern = _NormalPattern(J, JT, kern)
+        return self._pattern
 
     def _free_jac(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], sp.csr_matrix]:
         cols = None if len(self.free_cols) == self.constraints.n_cols else self.free_cols
@@ -216,7 +332,7 @@ class _NormalSolves:
             if stale:
                 self._skip_stale = 8 if todo.size else 0
         if todo.size:
-            self._factor = _NormalFactor(J, self.regularization, JT)
+            self._factor = self._new_factor(J, JT)
             self.factorizations += 1
             Y[:, todo] = self._factor.solve_many(J, JT, B[:, todo], rtol=rtol)[0]
         return np.asarray(JT @ Y).reshape((J.shape[1], *b.shape[1:]))
@@ -250,7 +366,7 @@ class _NormalSolves:
         if self.linear == "pcg":
             J, JT = self._jac_at(x)
             if self._refactor:  # the last factor has drifted too far: a fresh one
-                self._factor = _NormalFactor(J, self.regularization, JT)
+                self._factor = self._new_factor(J, JT)
                 self.factorizations += 1
                 self._refactor = False
         else:
@@ -357,7 +473,7 @@ class _NormalSolves:
 
     def _fresh_solve(self, J: sp.csr_matrix, JT: sp.csr_matrix, b: NDArray[np.float64],
                      rtol: float) -> NDArray[np.float64]:
-        self._factor = _NormalFactor(J, self.regularization, JT)
+        self._factor = self._new_factor(J, JT)
         self.factorizations += 1
         self._refactor = False
         return self._factor.solve(J, JT, b, rtol=max(rtol, 1e-13))[0]
