@@ -8,10 +8,14 @@ then Newton–Raphson back to ``|c|∞ <= 1e-10``. Measured through the public A
   cursor move (``DesignSolver.step``);
 - ``DesignSolver.run([Drag(k, δ)], steps=1)`` — the least-norm valid move that takes
   the vertex along (``follow``);
-- ``StudioSession.drag`` + the JSON of the light state — the studio's update
-  (projection scaled so the vertex advances by the cursor distance, as the page
-  sends it), in this process; the same with the setting before issue #23 (Eq. 9
-  solved to a normal error of 1e-6 of the move instead of 1e-3) in the same run;
+- ``StudioSession.drag`` + the JSON of the light state the page gets (vertices as
+  base64 float32) — the studio's update (projection scaled so the vertex advances by
+  the cursor distance, as the page sends it), in this process; the same with the
+  settings before issue #23 (Eq. 9 solved to a normal error of 1e-6 of the move
+  instead of 1e-3, Newton started without the predicted correction) in the same run;
+- a cProfile (CPU time) of the studio update: the Eq. 9 solve and the Newton
+  correction, and across both the factorisations of ``J Jᵀ``, the back-substitutions,
+  the evaluations of c(x) / J, the JSON; with the counts per update;
 - ``POST /api/drag`` to a real ``fabkit studio`` server on 127.0.0.1 — the update end
   to end (HTTP, JSON both ways): wall time per request at the client and the server
   process's CPU time per update (from /proc), unless ``--no-http``.
@@ -149,7 +153,7 @@ def profile_session(N: int, updates: int) -> dict[str, float] | None:
         return t, n
     t_proj, _ = cum("project")
     t_adv, _ = cum("_advance")
-    t_fact, n_fact = cum("__init__", "design_linalg")
+    t_fact, _ = cum("__init__", "design_linalg")  # _NormalFactor (+ its trivial wrappers)
     t_lu, n_lu = cum("<method 'solve' of 'SuperLU' objects>", "")
     t_val, n_val = cum("_values")
     t_state, _ = cum("state", "studio")
@@ -157,7 +161,7 @@ def profile_session(N: int, updates: int) -> dict[str, float] | None:
     u = 1e3 / updates
     return {"total": total * u, "project": t_proj * u, "newton": t_adv * u,
             "factor": t_fact * u, "lu_solve": t_lu * u, "eval": t_val * u,
-            "json": (t_state + t_dump) * u, "n_factor": n_fact / updates,
+            "json": (t_state + t_dump) * u,
             "n_lu": n_lu / updates, "n_eval": n_val / updates,
             "newton_it": newton[0] / updates, "pcg_it": (sol.pcg_iterations - p0) / updates,
             "factorizations": (sol.factorizations - f0) / updates}
@@ -287,7 +291,7 @@ def main() -> None:
         print(f"  Newton correction (_advance, chord iterations)   {prof['newton']:6.1f} ms  "
               f"({prof['newton_it']:.1f} iterations)")
         print(f"    of both: factorisations of J Jᵀ (SuperLU)      {prof['factor']:6.1f} ms  "
-              f"({prof['n_factor']:.2f} per update)")
+              f"({prof['factorizations']:.2f} per update)")
         print(f"    of both: LU back-substitutions                 {prof['lu_solve']:6.1f} ms  "
               f"({prof['n_lu']:.1f} per update)")
         print(f"    of both: c(x) / Jacobian values (kernel)       {prof['eval']:6.1f} ms  "
