@@ -31,7 +31,8 @@ import potpourri3d as pp3d
 from fabkit.geometry._kernels import numba_walk_kernel, run_walk_kernel
 from fabkit.geometry.builtin import cylinder, roof
 from fabkit.geometry.curves import Location
-from fabkit.geometry.geodesics import _start_state, frames, trace_geodesic, trace_geodesics
+from fabkit.geometry.geodesic_starts import _start_state
+from fabkit.geometry.geodesics import frames, trace_geodesic, trace_geodesics
 
 
 def main() -> None:

@@ -496,8 +496,7 @@ def test_empty_batch_is_empty():
 def test_without_numba_falls_back_to_numpy(monkeypatch):
     import fabkit.geometry._kernels as gk
 
-    monkeypatch.setattr(gk, "_KERNEL", [None])  # as if numba were not installed
-    monkeypatch.setattr(gk, "_FRAME_KERNEL", [None])
+    monkeypatch.setattr(gk, "njit_or_none", lambda fn: None)  # as if numba were not installed
     s = plane(2.0, 2.0, resolution=5)
     c = trace_geodesic(s, [0.1, 0.05, 0.0], [1.0, 0.3, 0.0], 0.5)
     assert c.meta["engine"] == "numpy"

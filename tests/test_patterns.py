@@ -375,7 +375,7 @@ def test_whole_surface_and_band_distances_agree_where_the_evolution_reads_them()
     is cheaper than a band per curve; below the band radius both domains must give the
     same signed distance, up to the heat method's boundary effect at the band's rim."""
     from fabkit.geometry.distance import DistanceSolver
-    from fabkit.patterns.pattern import _distance_domain
+    from fabkit.patterns.evolution import _distance_domain
 
     s = surfaces.roof(resolution=60)  # 5,192 faces, h ≈ 81 mm
     w, h = 100.0, s.mean_edge_length

@@ -3,8 +3,9 @@ closest point on a triangle for :mod:`fabkit.geometry.locate`.
 
 The functions ``_walk_kernel`` and ``_frame_kernel`` are plain Python written in
 the subset numba compiles; :func:`numba_walk_kernel` / :func:`numba_frame_kernel`
-return their jitted versions (cached on disk), or None when numba is not
-installed, in which case :mod:`fabkit.geometry.geodesics` uses its vectorised numpy walk.
+return their jitted versions (:func:`fabkit._util.jit.njit_or_none`: compiled once per
+process, cached on disk), or None when numba is not installed, in which case
+:mod:`fabkit.geometry.geodesic_walk` runs its vectorised numpy walk.
 They follow exactly the rules and tie-breaking of that walk (tested to give the
 same samples); see :mod:`fabkit.geometry.geodesics` for the method.
 """
@@ -16,27 +17,18 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from fabkit._util.jit import njit_or_none
 from fabkit._util.stop import STOP
 
 if TYPE_CHECKING:  # pragma: no cover
-    from fabkit.geometry.geodesics import GeodesicFrames
+    from fabkit.geometry.geodesic_frames import GeodesicFrames
 
 __all__ = ["numba_closest_kernel", "numba_frame_kernel", "numba_points_kernel", "numba_walk_kernel",
            "run_walk_kernel"]
 
-_KERNEL: list[Any] = []
-
-
 def numba_walk_kernel() -> Any:
     """The jitted walk kernel, or None when numba is not installed."""
-    if not _KERNEL:
-        try:
-            import numba
-        except ImportError:  # optional dependency
-            _KERNEL.append(None)
-        else:
-            _KERNEL.append(numba.njit(cache=True, nogil=True)(_walk_kernel))
-    return _KERNEL[0]
+    return njit_or_none(_walk_kernel)
 
 
 def run_walk_kernel(kernel: Any, fr: GeodesicFrames, face: NDArray[np.int64],
@@ -220,19 +212,9 @@ def _walk_kernel(S: Any, P: Any, U: Any, L: Any, twin: Any, rot: Any, bc: Any,
     return cnt
 
 
-_FRAME_KERNEL: list[Any] = []
-
-
 def numba_frame_kernel() -> Any:
     """The jitted Darboux-frame kernel, or None when numba is not installed."""
-    if not _FRAME_KERNEL:
-        try:
-            import numba
-        except ImportError:  # optional dependency
-            _FRAME_KERNEL.append(None)
-        else:
-            _FRAME_KERNEL.append(numba.njit(cache=True, nogil=True)(_frame_kernel))
-    return _FRAME_KERNEL[0]
+    return njit_or_none(_frame_kernel)
 
 
 def _frame_kernel(fo: Any, w: Any, do: Any, fi: Any, di: Any, X: Any, Y: Any, V: Any, F: Any,
@@ -275,19 +257,9 @@ def _frame_kernel(fo: Any, w: Any, do: Any, fi: Any, di: Any, X: Any, Y: Any, V:
             tan[i, j] /= ln
 
 
-_CLOSEST_KERNEL: list[Any] = []
-
-
 def numba_closest_kernel() -> Any:
     """The jitted closest-point-on-triangle kernel, or None when numba is not installed."""
-    if not _CLOSEST_KERNEL:
-        try:
-            import numba
-        except ImportError:  # optional dependency
-            _CLOSEST_KERNEL.append(None)
-        else:
-            _CLOSEST_KERNEL.append(numba.njit(cache=True, nogil=True)(_closest_kernel))
-    return _CLOSEST_KERNEL[0]
+    return njit_or_none(_closest_kernel)
 
 
 def _closest_kernel(tri: Any, fid: Any, pts: Any, out: Any, dist: Any) -> None:
@@ -341,19 +313,9 @@ def _closest_kernel(tri: Any, fid: Any, pts: Any, out: Any, dist: Any) -> None:
         dist[i] = np.sqrt((qx - px) ** 2 + (qy - py) ** 2 + (qz - pz) ** 2)
 
 
-_POINTS_KERNEL: list[Any] = []
-
-
 def numba_points_kernel() -> Any:
     """The jitted kernel for xyz of samples given as face + barycentrics, or None."""
-    if not _POINTS_KERNEL:
-        try:
-            import numba
-        except ImportError:  # optional dependency
-            _POINTS_KERNEL.append(None)
-        else:
-            _POINTS_KERNEL.append(numba.njit(cache=True, nogil=True)(_points_kernel))
-    return _POINTS_KERNEL[0]
+    return njit_or_none(_points_kernel)
 
 
 def _points_kernel(fo: Any, w: Any, V: Any, F: Any, pts: Any) -> None:

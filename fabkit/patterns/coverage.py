@@ -34,8 +34,10 @@ from fabkit.errors import FabkitError, GeometryError, InvalidInput
 from fabkit.geometry.curves import SurfaceCurve
 from fabkit.geometry.distance import DistanceSolver, curve_from_locations
 from fabkit.geometry.surface import Surface
+from fabkit.patterns.evolution import evolve
+from fabkit.patterns.fitting import _fit_curve, _Fitter
 from fabkit.patterns.metrics import curve_distance, end_on_boundary, pattern_metrics
-from fabkit.patterns.pattern import Pattern, _fingerprint, _fit_curve, _Fitter, evolve
+from fabkit.patterns.value import Pattern, _fingerprint
 
 __all__ = ["boundary_sides", "evolve_covering", "source_curve", "uncovered_regions"]
 
@@ -314,7 +316,7 @@ def _region_source(sub: Surface, width: float) -> SurfaceCurve | None:
     from scipy.spatial import cKDTree
 
     from fabkit.patterns import default_source
-    from fabkit.patterns.pattern import _trace_both
+    from fabkit.patterns.curves import _trace_both
     best: SurfaceCurve | None = None
     try:
         best = default_source(sub)

@@ -69,13 +69,9 @@ from fabkit.geometry.curve_ops import geodesic_curvature, resample
 from fabkit.geometry.curves import SurfaceCurve
 from fabkit.geometry.distance import DistanceSolver, isolines
 from fabkit.geometry.surface import Surface
-from fabkit.patterns.pattern import (
-    Pattern,
-    _fingerprint,
-    as_surface_curve,
-    default_source,
-    pattern_metrics,
-)
+from fabkit.patterns.curves import as_surface_curve, default_source
+from fabkit.patterns.metrics import pattern_metrics
+from fabkit.patterns.value import Pattern, _fingerprint
 
 __all__ = [
     "DEFAULT_LAMBDA",

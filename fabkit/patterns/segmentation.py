@@ -84,8 +84,10 @@ from fabkit._util.jsonable import to_jsonable as _jsonable
 from fabkit.errors import FabkitError, InvalidInput
 from fabkit.geometry.curves import SurfaceCurve
 from fabkit.geometry.surface import Surface
+from fabkit.patterns.curves import default_source
+from fabkit.patterns.evolution import evolve
 from fabkit.patterns.metrics import _coverage, pattern_metrics
-from fabkit.patterns.pattern import Pattern, _fingerprint, default_source, evolve
+from fabkit.patterns.value import Pattern, _fingerprint
 
 __all__ = ["FORMAT", "Patch", "Segmentation", "boundary_polylines", "coverage_within",
            "segment", "sub_surface"]
@@ -644,7 +646,7 @@ def _centred_source(surface: Surface, width: float, src: SurfaceCurve
     (|δ| below a tenth of a width) or the trace fails."""
     from fabkit.geometry.curves import Location
     from fabkit.geometry.distance import DistanceSolver
-    from fabkit.patterns.pattern import _trace_both
+    from fabkit.patterns.curves import _trace_both
     try:
         fld = DistanceSolver.for_surface(surface).from_curve(src)
     except (FabkitError, ValueError, RuntimeError, ArithmeticError):
@@ -782,7 +784,7 @@ def _best_geodesic(surface: Surface, width: float, tolerance: float,
     (the cut family's direction) and ``n_dirs`` directions evenly around the normal: on
     a bent or L-shaped patch the geodesic through the centroid along the principal axis
     can leave the patch after a few centimetres."""
-    from fabkit.patterns.pattern import _trace_both
+    from fabkit.patterns.curves import _trace_both
     V = surface.vertices
     bnd = np.nonzero(surface.is_boundary_vertex)[0]
     starts: list[int] = []

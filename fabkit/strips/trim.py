@@ -298,7 +298,7 @@ def _extend(surface: Surface, strip: Strip, length: float, at_end: bool) -> Stri
     """The binormal panel of ``strip``'s guiding geodesic continued by ``length`` beyond
     one end (a geodesic traced on from the end point along the end tangent), clipped at
     the boundary; None when the strip has no guiding curve."""
-    from fabkit.patterns.pattern import _concat, reverse_curve
+    from fabkit.patterns.curves import _concat, reverse_curve
     from fabkit.strips.methods import binormal
     c = strip.curve
     if c is None or strip.method != "binormal" or len(c) != len(strip):
