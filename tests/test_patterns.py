@@ -204,6 +204,22 @@ def test_curve_distance_is_exact_on_a_cylinder():
     assert np.allclose(d, 0.5, rtol=1e-3)
 
 
+
+def test_curve_distance_bound_keeps_the_values_it_must_give():
+    # max_distance only drops points that are farther: the others get the unbounded
+    # values exactly (same nearest sample, same arithmetic)
+    s = surfaces.cylinder(radius=1.0, height=1.0, angle=2.0, resolution=(41, 9), units="m")
+    th = np.arctan2(s.vertices[:, 1], s.vertices[:, 0])
+    (g0,) = isolines(s, th, 0.0)
+    d, foot = curve_distance(s.vertices, s.vertex_normals, g0)
+    r = 0.3  # arc ~0.3 rad of the 2 rad: about a third of the vertices lie within it
+    db, fb = curve_distance(s.vertices, s.vertex_normals, g0, max_distance=r)
+    within = d <= r
+    assert 0.1 < within.mean() < 0.6  # both cases occur
+    assert np.array_equal(db[within], d[within]) and np.array_equal(fb[within], foot[within])
+    assert np.all((db[~within] == np.inf) | (db[~within] == d[~within]))
+
+
 # ---------------------------------------------------------------- value, files, preview
 def test_pattern_is_frozen_and_round_trips(tmp_path, roof, roof_pattern):
     p = roof_pattern

@@ -337,6 +337,35 @@ def test_seam_gap_and_overlap_on_plane(b0, gap):
     assert math.isinf(ev.panels[0].rho_min) and ev.to_dict()["panels"][0]["rho_min"] is None
 
 
+
+def test_all_seams_at_once_give_each_seam_its_own_values():
+    # four panels with different gaps, widths (different medians and reaches) and
+    # sample counts, wavy edges; the second is so narrow that the next seam's edge lies
+    # within the first seam's reach (a search mixing seams would pick it where the
+    # first seam's own edge ends): the batched seams (one k-d tree pair, per-seam sums)
+    # equal the seams evaluated one by one, bit for bit
+    from fabkit.strips import strip as ST
+
+    rng = np.random.default_rng(5)
+    ss, y = [], 0.0
+    for i, (w, n) in enumerate([(40.0, 9), (12.0, 7), (40.0, 11), (35.0, 8)]):
+        x = np.sort(rng.uniform(-200.0, 200.0, n))
+        wav = 2.0 * np.sin(x / 37.0 + i)
+        left = np.stack([x, y + w + wav, 0 * x], 1)
+        right = np.stack([x, y + wav, 0 * x], 1)
+        ss.append(Strip(0.5 * (left + right), left, right, np.tile([0, 0, 1.0], (n, 1)),
+                        id=f"P{i}"))
+        y += w + rng.uniform(-3.0, 3.0)
+    s = plane(width=1000.0, height=1000.0, resolution=11)
+    pairs = ST._neighbour_pairs(ss)
+    each = [ST._seam(a, b, s) for a, b in pairs]
+    together = S.evaluate(ss, s).seams
+    assert len(together) == len(each) == 3
+    assert together == each
+    assert np.array_equal(ST._group_medians([np.array([3.0, 1.0]), np.array([5.0, 2, 9])]),
+                          [2.0, 5.0])
+
+
 @pytest.mark.parametrize("dx", [-1e-6, 1e-6, 3.3, -27.5])
 def test_seam_coverage_is_the_overlap_length(dx):
     # B's edge is A's edge slid by dx along the seam: they face each other over 400 − |dx|

@@ -40,7 +40,8 @@ def end_on_boundary(surface: Surface, curve: SurfaceCurve) -> tuple[bool, bool]:
     return out[0], out[1]
 
 
-def curve_distance(points: ArrayLike, normals: ArrayLike, curve: SurfaceCurve
+def curve_distance(points: ArrayLike, normals: ArrayLike, curve: SurfaceCurve,
+                   max_distance: float | None = None
                    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Geodesic distance estimate from points to a curve, and the foot parameter.
 
@@ -57,6 +58,12 @@ def curve_distance(points: ArrayLike, normals: ArrayLike, curve: SurfaceCurve
     normals : (k, 3) float
         Unit surface normals at ``points``.
     curve : SurfaceCurve
+    max_distance : float, optional
+        Only distances up to this are wanted: points whose nearest sample is farther
+        than ``max_distance`` + half the longest segment (so the polyline, and the
+        estimate, which is never below the chord to it, is farther than
+        ``max_distance``) get ``inf`` and foot 0 without further work; the others get
+        exactly the values computed without it.
 
     Returns
     -------
@@ -70,7 +77,27 @@ def curve_distance(points: ArrayLike, normals: ArrayLike, curve: SurfaceCurve
     if len(Q) < 2:
         d = np.linalg.norm(P - Q[0], axis=1)
         return d, np.zeros(len(P))
+    if max_distance is not None:
+        seg = np.diff(Q, axis=0)
+        reach = float(max_distance) + 0.5 * float(np.sqrt(np.einsum("ij,ij->i", seg,
+                                                                       seg).max()))
+        # the nearest sample is the same with the bound wherever it lies within it
+        near, k = cKDTree(Q).query(P, distance_upper_bound=reach * (1.0 + 1e-12))
+        sel = np.nonzero(np.isfinite(near))[0]
+        dist = np.full(len(P), np.inf)
+        foot = np.zeros(len(P))
+        if sel.size:
+            dist[sel], foot[sel] = _estimate(P[sel], N[sel], curve, k[sel])
+        return dist, foot
     _, k = cKDTree(Q).query(P)
+    return _estimate(P, N, curve, k)
+
+
+def _estimate(P: NDArray[np.float64], N: NDArray[np.float64], curve: SurfaceCurve,
+              k: NDArray[np.int64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`curve_distance` of points ``P`` (normals ``N``) whose nearest sample is
+    ``k``: the foot on the segments either side of it, and the circular-arc rule."""
+    Q = curve.points
     best = np.full(len(P), np.inf)
     foot = np.zeros(len(P))
     for off in (-1, 0):
@@ -224,14 +251,16 @@ def _coverage(surface: Surface, curves: list[SurfaceCurve], panel_width: float
     V = surface.vertices
     d = np.full(len(V), np.inf)
     for c in curves:
-        di, foot = curve_distance(V, surface.vertex_normals, c)
+        half = 0.5 * float(c.meta.get("panel_width") or panel_width)
+        # only vertices within the half width count (the rest stay uncovered by it)
+        di, foot = curve_distance(V, surface.vertex_normals, c, max_distance=half)
         # beyond a free end the panel stops: a foot at the end counts only if the end
         # is on the boundary
         a, b = c.meta.get("ends_on_boundary") or end_on_boundary(surface, c)
         end = ((foot <= 1e-9) & (not a)) | ((foot >= len(c) - 1 - 1e-9) & (not b))
         di[end] = np.inf
         # a filler curve of the coverage continuation carries its own (narrower) width
-        d = np.minimum(d, di / (0.5 * float(c.meta.get("panel_width") or panel_width)))
+        d = np.minimum(d, di / half)
     covered_v = d <= 1.0
     fa = surface.face_areas
     covered_f = covered_v[surface.faces].sum(1) / 3.0

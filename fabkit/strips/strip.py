@@ -524,14 +524,32 @@ def _closest_crossings(Ea: NDArray[np.float64], t: NDArray[np.float64],
 
     Returns ``(j (k,), dist (k,), D (k, 3))``; ``dist`` is ``inf`` (and ``j`` 0) where no
     crossing lies within ``reach``. Of equal distances the lowest ``j`` wins, as a scan
-    over all segments would pick.
+    over all segments would pick. One seam of :func:`_closest_crossings_many`.
+    """
+    return _closest_crossings_many(Ea, t, Eb, np.zeros(len(Ea), np.int64),
+                                   np.array([0, len(Eb)], np.int64),
+                                   np.array([float(reach)]))
+
+
+def _closest_crossings_many(Ea: NDArray[np.float64], t: NDArray[np.float64],
+                            Eb: NDArray[np.float64], seam_a: NDArray[np.int64],
+                            starts_b: NDArray[np.int64], reach: NDArray[np.float64]
+                            ) -> tuple[NDArray[np.int64], NDArray[np.float64],
+                                       NDArray[np.float64]]:
+    """:func:`_closest_crossings` of many seams at once, with one k-d tree of all facing
+    edge points and one of all segment midpoints.
+
+    ``Ea`` (K, 3) holds the points of every seam's edge (``seam_a`` (K,) says whose),
+    ``Eb`` (M, 3) the other edges one after another, seam ``s``'s being rows
+    ``starts_b[s]:starts_b[s + 1]``; ``reach`` (S,) per seam. ``j`` is the segment index
+    within the seam's ``Eb``.
 
     A crossing of segment ``j`` lies within its half length ``h_j`` of the segment's
-    midpoint, so only segments with midpoints within ``reach + h_max`` can matter; a
-    k-d tree of the midpoints gives them. Asked first within ``r0 = 8 h_max`` (two
-    edges side by side cross there), points whose best crossing is farther than
-    ``r0 - h_max`` (which a segment outside could beat) are asked again up to the full
-    reach.
+    midpoint, so only segments with midpoints within ``reach + h_max`` can matter (h_max
+    per seam); the k-d trees give them, pairs of different seams are dropped. Asked
+    first within ``r0 = 8 h_max`` (two edges side by side cross there), points whose
+    best crossing is farther than ``r0 - h_max`` (which a segment outside could beat)
+    are asked again up to the full reach.
     """
     from scipy.spatial import cKDTree
 
@@ -539,31 +557,56 @@ def _closest_crossings(Ea: NDArray[np.float64], t: NDArray[np.float64],
     j_best = np.zeros(k, np.int64)
     d_best = np.full(k, np.inf)
     D_best = np.zeros((k, 3))
-    if len(Eb) < 2 or k == 0:
+    n_seams = len(reach)
+    seam_b = np.repeat(np.arange(n_seams), np.diff(starts_b))
+    # segment g joins Eb[g] and Eb[g + 1] of the same seam
+    gseg = np.flatnonzero(seam_b[:-1] == seam_b[1:]) if len(Eb) > 1 else np.zeros(0, np.int64)
+    if k == 0 or gseg.size == 0:
         return j_best, d_best, D_best
-    mid = 0.5 * (Eb[:-1] + Eb[1:])
-    hmax = 0.5 * float(np.linalg.norm(Eb[1:] - Eb[:-1], axis=1).max())
-    full = reach + hmax * (1 + 1e-9) + 1e-12 * max(reach, 1.0)
-    tree_b = cKDTree(mid)
-    todo = np.arange(k)
-    radius = min(8.0 * hmax, full)
-    while todo.size:
-        pairs = cKDTree(Ea[todo]).sparse_distance_matrix(tree_b, radius, output_type="ndarray")
-        i = todo[np.asarray(pairs["i"], dtype=np.int64)]
-        j = np.asarray(pairs["j"], dtype=np.int64)
-        D, d = _crossings(Ea, t, Eb, i, j)
+    seam_g = seam_b[gseg]
+    mid = 0.5 * (Eb[gseg] + Eb[gseg + 1])
+    half = 0.5 * np.linalg.norm(Eb[gseg + 1] - Eb[gseg], axis=1)
+    hmax = np.zeros(n_seams)
+    np.maximum.at(hmax, seam_g, half)
+    has = np.zeros(n_seams, bool)
+    has[seam_g] = True
+    full = reach + hmax * (1 + 1e-9) + 1e-12 * np.maximum(reach, 1.0)
+    radius = np.minimum(8.0 * hmax, full)
+    # the seams side by side along x, far enough apart that no pair of two seams is
+    # within any radius; the shifted coordinates only choose candidates (with a margin
+    # for their rounding), the crossings are computed from the given ones
+    lo = np.minimum(Ea.min(axis=0), Eb.min(axis=0))
+    span = float(np.max(np.maximum(Ea.max(axis=0), Eb.max(axis=0)) - lo))
+    pitch = 2.0 * span + 4.0 * float(full.max()) + 1.0
+    shift = np.zeros((n_seams, 3))
+    shift[:, 0] = pitch * np.arange(n_seams)
+    margin = 1e-12 * (pitch * n_seams + span)
+    tree_b = cKDTree(mid - lo + shift[seam_g])
+    todo = np.flatnonzero(has[seam_a])
+    for last in (False, True):
+        if not todo.size:
+            break
+        sa = seam_a[todo]
+        pairs = cKDTree(Ea[todo] - lo + shift[sa]).sparse_distance_matrix(
+            tree_b, float(radius[sa].max()) + margin, output_type="ndarray")
+        ii = np.asarray(pairs["i"], dtype=np.int64)
+        jj = np.asarray(pairs["j"], dtype=np.int64)
+        i, jg = todo[ii], gseg[jj]
+        D, d = _crossings(Ea, t, Eb, i, jg)
+        j = jg - starts_b[seam_a[i]]
         if d.size:
             order = np.lexsort((j, d, i))
             first = np.ones(order.size, bool)
             first[1:] = i[order[1:]] != i[order[:-1]]
             b = order[first & np.isfinite(d[order])]
             j_best[i[b]], d_best[i[b]], D_best[i[b]] = j[b], d[b], D[b]
-        if radius >= full:
+        if last:
             break
         # a segment beyond the radius crosses at least radius - h_max away
-        todo = todo[~(d_best[todo] < radius - hmax)]
+        sa = seam_a[todo]
+        todo = todo[(radius[sa] < full[sa]) & ~(d_best[todo] < radius[sa] - hmax[sa])]
         radius = full
-    far = d_best > reach  # treated as no crossing, like a scan would decide
+    far = d_best > reach[seam_a]  # treated as no crossing, like a scan would decide
     j_best[far], d_best[far], D_best[far] = 0, np.inf, 0.0
     return j_best, d_best, D_best
 
@@ -573,41 +616,99 @@ def _seam(a: Strip, b: Strip, surface: Surface | None, trees: dict[int, Any] | N
           normals: NDArray[np.float64] | None = None) -> SeamEvaluation:
     """One seam; ``edges`` (the facing edges of ``a`` and ``b``) and ``normals`` (the
     surface normals at ``a``'s edge) when :func:`evaluate` found them for all seams
-    at once."""
+    at once. One seam of :func:`_seams`."""
     Ea, Eb = edges if edges is not None else (_facing_edge(a, b, trees)[0],
                                               _facing_edge(b, a, trees)[0])
-    k = len(Ea)
-    t = _unit(np.gradient(Ea, axis=0))
-    if normals is not None:
-        N = normals
-    elif surface is not None:
-        loc = surface.locate(Ea)
-        N = np.asarray(surface.normal_at(loc.faces, loc.barycentric))
-    else:
-        N = np.asarray(a.normals)
+    if normals is None:
+        if surface is not None:
+            loc = surface.locate(Ea)
+            normals = np.asarray(surface.normal_at(loc.faces, loc.barycentric))
+        else:
+            normals = np.asarray(a.normals)
+    return _seams([(a, b)], [(Ea, Eb)], normals)[0]
+
+
+def _group_medians(values: list[NDArray[np.float64]]) -> NDArray[np.float64]:
+    """``np.median`` of each array (non-empty) of ``values``, in one sort: the middle
+    value, or the mean of the two middle ones."""
+    n = np.array([len(v) for v in values], np.int64)
+    group = np.repeat(np.arange(len(values)), n)
+    flat = np.concatenate(values)
+    srt = flat[np.lexsort((flat, group))]
+    lo = np.concatenate([[0], np.cumsum(n)[:-1]])
+    m1 = srt[lo + (n - 1) // 2]
+    m2 = srt[lo + n // 2]
+    return np.where(n % 2 == 1, m1, (m1 + m2) / 2.0)
+
+
+def _seams(pairs: list[tuple[Strip, Strip]],
+           edges: list[tuple[NDArray[np.float64], NDArray[np.float64]]],
+           normals: NDArray[np.float64]) -> list[SeamEvaluation]:
+    """Every seam of ``pairs`` at once: ``edges`` are the facing edges of each pair (a's,
+    b's), ``normals`` the surface normals at all of a's edge points, seam after seam.
+
+    The arithmetic per point is that of one seam on its own (row-wise), the crossings
+    come from one k-d tree pair (:func:`_closest_crossings_many`), and the sums and
+    maxima are taken seam by seam, so each seam gets the values it would alone.
+    """
+    n_s = len(pairs)
+    ka = np.array([len(e[0]) for e in edges], np.int64)
+    kb = np.array([len(e[1]) for e in edges], np.int64)
+    starts_a = np.concatenate([[0], np.cumsum(ka)])
+    starts_b = np.concatenate([[0], np.cumsum(kb)])
+    seam_a = np.repeat(np.arange(n_s), ka)
+    Ea = np.concatenate([e[0] for e in edges])
+    Eb = np.concatenate([e[1] for e in edges])
+    # np.gradient of each edge: central differences inside, one-sided at its two ends
+    g = np.empty_like(Ea)
+    g[1:-1] = (Ea[2:] - Ea[:-2]) / 2.0
+    s0, s1 = starts_a[:-1], starts_a[1:] - 1
+    g[s0] = Ea[s0 + 1] - Ea[s0]
+    g[s1] = Ea[s1] - Ea[s1 - 1]
+    t = _unit(g)
+    N = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
     N = _unit(N - _dot(N, t)[:, None] * t)
     u = _unit(np.cross(N, t))
-    u = np.where((_dot(u, Ea - a.center) < 0)[:, None], -u, u)  # from a towards b
-    width_ref = float(np.median(np.concatenate([a.widths, b.widths])))
-    j, dist, D = _closest_crossings(Ea, t, Eb, 0.5 * width_ref)
+    centre = np.concatenate([a.center for a, _ in pairs])
+    u = np.where((_dot(u, Ea - centre) < 0)[:, None], -u, u)  # from a towards b
+    widths: dict[int, NDArray[np.float64]] = {}
+    for a, b in pairs:
+        for panel in (a, b):
+            if id(panel) not in widths:
+                widths[id(panel)] = panel.widths
+    width_ref = _group_medians([np.concatenate([widths[id(a)], widths[id(b)]])
+                                for a, b in pairs])
+    j, dist, D = _closest_crossings_many(Ea, t, Eb, seam_a, starts_b, 0.5 * width_ref)
     # facing: the two edges run side by side there (within 30°) and less than half a
     # panel apart; a wider opening is bare surface (coverage), not a seam
-    tb = _unit(Eb[j + 1] - Eb[j]) if len(Eb) > 1 else np.zeros((k, 3))
+    jb = np.minimum(starts_b[seam_a] + j, max(len(Eb) - 2, 0))
+    one = kb[seam_a] <= 1
+    tb = _unit(Eb[jb + 1] - Eb[jb]) if len(Eb) > 1 else np.zeros_like(Ea)
+    tb[one] = 0.0
     side_by_side = np.abs(np.einsum("nj,nj->n", tb, t)) >= math.cos(math.radians(30))
-    found = np.isfinite(dist) & (dist <= 0.5 * width_ref) & side_by_side
+    found = np.isfinite(dist) & (dist <= 0.5 * width_ref[seam_a]) & side_by_side
     gap = np.where(found, np.einsum("nj,nj->n", D, u), np.nan)
     step = np.where(found, np.abs(np.einsum("nj,nj->n", D, N)), 0.0)
     ok = np.isfinite(gap)
-    dl = np.linalg.norm(np.diff(Ea, axis=0), axis=1)
-    g = np.where(ok, gap, 0.0)
-    gp, ov = np.maximum(g, 0.0), np.maximum(-g, 0.0)
-    both = ok[:-1] & ok[1:]
-    frac = both.astype(np.float64) + _facing_fraction(Ea, t, Eb, ok)
-    area_g = float(np.sum(frac * 0.5 * (gp[:-1] + gp[1:]) * dl))
-    area_o = float(np.sum(frac * 0.5 * (ov[:-1] + ov[1:]) * dl))
-    cov = float(np.sum(frac * dl) / max(float(dl.sum()), 1e-300))
-    return SeamEvaluation(a.id, b.id, float(gp.max()) if k else 0.0, area_g,
-                          float(ov.max()) if k else 0.0, area_o, float(step.max()), cov)
+    dl_all = np.linalg.norm(np.diff(Ea, axis=0), axis=1)
+    g0 = np.where(ok, gap, 0.0)
+    gp_all, ov_all = np.maximum(g0, 0.0), np.maximum(-g0, 0.0)
+    out = []
+    for s, (a, b) in enumerate(pairs):
+        lo, hi = int(starts_a[s]), int(starts_a[s + 1])
+        k = hi - lo
+        gp, ov, oks = gp_all[lo:hi], ov_all[lo:hi], ok[lo:hi]
+        dl = dl_all[lo:hi - 1]
+        both = oks[:-1] & oks[1:]
+        frac = both.astype(np.float64) + _facing_fraction(Ea[lo:hi], t[lo:hi],
+                                                          Eb[starts_b[s]:starts_b[s + 1]], oks)
+        area_g = float(np.sum(frac * 0.5 * (gp[:-1] + gp[1:]) * dl))
+        area_o = float(np.sum(frac * 0.5 * (ov[:-1] + ov[1:]) * dl))
+        cov = float(np.sum(frac * dl) / max(float(dl.sum()), 1e-300))
+        out.append(SeamEvaluation(a.id, b.id, float(gp.max()) if k else 0.0, area_g,
+                                  float(ov.max()) if k else 0.0, area_o,
+                                  float(step[lo:hi].max()), cov))
+    return out
 
 
 def _neighbour_pairs(ss: list[Strip]) -> list[tuple[Strip, Strip]]:
@@ -680,8 +781,9 @@ def evaluate(strips: list[Strip], surface: Surface | None = None) -> StripsEvalu
         loc = surf.locate(allE)
         N = np.asarray(surf.normal_at(loc.faces, loc.barycentric))
         normals = np.split(N, np.cumsum([len(e[0]) for e in edges])[:-1])
-    seams = [se for se in (_seam(a, b, surf, trees, e, n)
-                           for (a, b), e, n in zip(pairs, edges, normals))
+    if surf is None:
+        normals = [np.asarray(a.normals) for a, _ in pairs]
+    seams = [se for se in (_seams(pairs, edges, np.concatenate(normals)) if pairs else [])
              if se.coverage > 0]
     return StripsEvaluation(panels, seams, surf.units if surf is not None else "mm")
 
