@@ -4,10 +4,10 @@ The case of issue #26: ``fabkit.patterns.evolve`` on ``roof(resolution=152)`` (3
 faces), width 100 mm, tolerance 0.07 (goal: under 8 s). Measured in the same run:
 
 - today's code through the public API (best of ``--repeat``; numba compiled before);
-- the previous code (the fabkit package of git revision ``--baseline``, before #26's
-  second wave: a band sub-mesh factorised for every curve, per-sample loops) in a
-  fresh interpreter, same case, its runs alternating with today's (best of each);
-  the ratio today / previous;
+- the previous code (the fabkit package of each git revision of ``--baseline``: before
+  #26's second wave, a band sub-mesh factorised for every curve, per-sample loops; and
+  main before the coverage metric's bounded distances) in a fresh interpreter, same
+  case, its runs alternating with today's (best of each); the ratio today / previous;
 - the peer, potpourri3d doing the distance work the evolution does: one
   ``MeshSignedHeatSolver`` of the whole mesh (its factorisation included) and one
   signed-heat solve per curve of the result; the ratio says what the fitting
@@ -32,7 +32,9 @@ import time
 import numpy as np
 from _common import run_at_revision  # benchmarks/ is on sys.path when a script runs
 
-BASELINE_REV = "e761706"  # main before this wave's evolution work
+#: previous code, re-run in the same run: main before this wave's evolution work, and main
+#: before the coverage metric asked only for distances within the half width
+BASELINE_REVS = "e761706,4350f09"
 
 _OLD = """
 import json, time, warnings
@@ -59,7 +61,8 @@ def main() -> None:
     ap.add_argument("--width", type=float, default=100.0)
     ap.add_argument("--tolerance", type=float, default=0.07)
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--baseline", default=BASELINE_REV, help="git revision of the previous code")
+    ap.add_argument("--baseline", default=BASELINE_REVS,
+                    help="git revisions (comma-separated) of the previous code")
     ap.add_argument("--no-baseline", action="store_true")
     ap.add_argument("--png", default="", help="also write a preview PNG here")
     args = ap.parse_args()
@@ -77,22 +80,25 @@ def main() -> None:
     rss0 = _rss_mb()
     best = (np.inf, np.inf)
     p = None
-    old: dict | None = None
-    old_error = ""
+    revs = [] if args.no_baseline else [r for r in args.baseline.split(",") if r]
+    old: dict[str, dict] = {}
+    old_error: dict[str, str] = {}
     # today's and the previous code's runs alternate, so that both meet the same load
     for _ in range(args.repeat):
         s = surfaces.roof(resolution=args.resolution)  # fresh: no cached solver
         t0, c0 = time.perf_counter(), time.process_time()
         p = evolve(s, width=args.width, tolerance=args.tolerance)
         best = min(best, (time.perf_counter() - t0, time.process_time() - c0))
-        if not args.no_baseline and not old_error:
+        for rev in revs:
+            if rev in old_error:
+                continue
             try:
-                got = run_at_revision(args.baseline, _OLD.format(
+                got = run_at_revision(rev, _OLD.format(
                     res=args.resolution, w=args.width, tau=args.tolerance))
-                if old is None or got["wall"] < old["wall"]:
-                    old = got
+                if rev not in old or got["wall"] < old[rev]["wall"]:
+                    old[rev] = got
             except RuntimeError as exc:
-                old_error = str(exc)
+                old_error[rev] = str(exc)
     assert p is not None
     t_evolve, c_evolve = best
     rss1 = _rss_mb()
@@ -109,14 +115,16 @@ def main() -> None:
           f"coverage {100 * m['coverage']:.1f}%, {m['n_gaps']} gaps")
     print(f"memory: peak RSS {rss1:.0f} MB (before evolve {rss0:.0f} MB)")
 
-    if old is not None:
-        print(f"previous code ({args.baseline}, fresh interpreter, best of {args.repeat}, "
-              f"alternating with today's runs): {old['wall']:.2f} s wall, {old['cpu']:.2f} s "
-              f"CPU; {old['curves']} curves, {old['breakpoints']} breakpoints, max deviation "
-              f"{100 * old['dev']:.2f}%; today / previous = {t_evolve / old['wall']:.2f}x wall, "
-              f"{c_evolve / old['cpu']:.2f}x CPU")
-    elif old_error:
-        print(f"previous code: not measured ({old_error})")
+    for rev in revs:
+        if rev in old:
+            o = old[rev]
+            print(f"previous code ({rev}, fresh interpreter, best of {args.repeat}, "
+                  f"alternating with today's runs): {o['wall']:.2f} s wall, {o['cpu']:.2f} s "
+                  f"CPU; {o['curves']} curves, {o['breakpoints']} breakpoints, max deviation "
+                  f"{100 * o['dev']:.2f}%; today / previous = {t_evolve / o['wall']:.2f}x "
+                  f"wall, {c_evolve / o['cpu']:.2f}x CPU")
+        else:
+            print(f"previous code ({rev}): not measured ({old_error.get(rev, '?')})")
 
     # peer: potpourri3d alone doing the signed-heat solves of the whole mesh (a fresh
     # solver: its factorisation included, as the evolution's first solve pays it)

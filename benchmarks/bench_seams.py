@@ -14,8 +14,9 @@ other work, load average about 8 then: wall times were several times an idle
 machine's); it is printed beside today's figure, not re-run. CPU time of the process
 is printed beside wall time, since it depends less on the load.
 
-The code of git revision PREVIOUS_REV (before this wave) is re-run in a fresh interpreter
-in the same run and its ratio printed; CPU time of each part of evaluate is printed too.
+The code of the git revisions PREVIOUS_REVS (before this wave; before the batched seams)
+is re-run in a fresh interpreter in the same run and its ratio printed; CPU time of each
+part of evaluate is printed too.
 
 Run: ``PYTHONPATH=$PWD /work/venv/bin/python benchmarks/bench_seams.py [--repeat 3]``
 """
@@ -35,7 +36,9 @@ from fabkit.strips import strip as ST
 
 BASELINE_S = 199.9
 BASELINE_DATE = "2026-12-17"
-PREVIOUS_REV = "e761706"  # main before #26's second wave, re-run in the same run
+#: previous code re-run in the same run: main before #26's second wave, and main before
+#: the batched seams (one k-d tree pair for all seams)
+PREVIOUS_REVS = "e761706,4350f09"
 
 _PREVIOUS = """
 import json, sys, time
@@ -120,8 +123,9 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--naive-pairs", type=int, default=40,
                     help="seams timed with the naive scan (it is slow; ratio per seam)")
-    ap.add_argument("--previous", default=PREVIOUS_REV,
-                    help="git revision of the previous code to time beside ('' to skip)")
+    ap.add_argument("--previous", default=PREVIOUS_REVS,
+                    help="git revisions (comma-separated) of previous code to time beside "
+                         "('' to skip)")
     args = ap.parse_args()
     surf, ss, gap = panels(args.resolution, args.panels)
     pairs = ST._neighbour_pairs(ss)
@@ -136,7 +140,7 @@ def main() -> None:
 
     t_eval, c_eval, ev = best_of(fresh_evaluate, args.repeat)
     t_seams, c_seams, seams = best_of(lambda: [ST._seam(a, b, surf) for a, b in pairs],
-                                      args.repeat)
+                                      args.repeat)  # one seam at a time
     m = min(args.naive_pairs, len(pairs))
     t0 = time.perf_counter()
     ref = [naive_seam(a, b, surf) for a, b in pairs[:m]]
@@ -147,20 +151,20 @@ def main() -> None:
     print(f"evaluate (public): best {t_eval:.3f} s wall, {c_eval:.3f} s CPU   [goal < 2 s]  "
           f"baseline (main, measured {BASELINE_DATE}) {BASELINE_S:.1f} s  ratio "
           f"{t_eval / BASELINE_S:.3f}x")
-    if args.previous:
+    for rev in [r for r in args.previous.split(",") if r]:
         from pathlib import Path
 
         from _common import run_at_revision
         try:
-            old = run_at_revision(args.previous, _PREVIOUS.format(
+            old = run_at_revision(rev, _PREVIOUS.format(
                 bench=str(Path(__file__).resolve().parent), res=args.resolution,
                 n=args.panels, repeat=args.repeat))
-            print(f"  previous code ({args.previous}, fresh interpreter): best "
+            print(f"  previous code ({rev}, fresh interpreter): best "
                   f"{old['wall']:.3f} s wall, {old['cpu']:.3f} s CPU; today / previous = "
                   f"{t_eval / old['wall']:.2f}x wall, {c_eval / old['cpu']:.2f}x CPU")
         except RuntimeError as exc:
-            print(f"  previous code: not measured ({exc})")
-    print(f"  seams alone: {t_seams:.3f} s wall, {c_seams:.3f} s CPU; naive all-pairs scan "
+            print(f"  previous code ({rev}): not measured ({exc})")
+    print(f"  seams one at a time: {t_seams:.3f} s wall, {c_seams:.3f} s CPU; naive all-pairs scan "
           f"(timed on {m} seams, scaled to {len(pairs)}): {t_naive:.2f} s; ratio "
           f"fabkit/naive {t_seams / t_naive:.3f}x")
     # where evaluate's time goes (CPU of each part, as evaluate runs them)
@@ -179,13 +183,11 @@ def main() -> None:
     loc = surf.locate(allE)
     N = np.asarray(surf.normal_at(loc.faces, loc.barycentric))
     c3 = time.process_time()
-    normals = np.split(N, np.cumsum([len(e[0]) for e in edges])[:-1])
-    for (a, b), e, n in zip(pairs, edges, normals):
-        ST._seam(a, b, surf, trees, e, n)
+    ST._seams(pairs, edges, N)
     c4 = time.process_time()
     print(f"  parts (CPU): panel curvature {c1 - c0:.2f} s, facing edges {c2 - c1:.2f} s, "
           f"surface normals at {len(allE)} edge points (locate) {c3 - c2:.2f} s, "
-          f"crossings and integrals {c4 - c3:.2f} s")
+          f"crossings and integrals of all seams at once {c4 - c3:.2f} s")
     print(f"  {len(ev.seams)} seams with coverage > 0; max gap {ev.max_gap:.3g}, max overlap "
           f"{ev.max_overlap:.3g} {surf.units}; largest difference from the naive scan "
           f"{err:.2e}")
