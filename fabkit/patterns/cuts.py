@@ -17,7 +17,7 @@ from scipy.spatial import cKDTree
 from fabkit._util.arrays import unit as _unit
 from fabkit.geometry.surface import Surface
 from fabkit.patterns.patches import _components, sub_surface
-from fabkit.patterns.pattern import Pattern
+from fabkit.patterns.value import Pattern
 
 
 def _path_faces(surface: Surface, pts: NDArray[np.float64], reach: float

@@ -19,7 +19,7 @@ from fabkit._util.arrays import unit as _unit
 from fabkit.errors import InvalidInput
 from fabkit.geometry.curves import SurfaceCurve
 from fabkit.geometry.surface import Surface
-from fabkit.patterns.pattern import Pattern
+from fabkit.patterns.value import Pattern
 
 
 def sub_surface(surface: Surface, faces: ArrayLike, name: str | None = None

@@ -80,10 +80,11 @@ from fabkit.errors import InvalidInput
 from fabkit.geometry.curves import SurfaceCurve
 from fabkit.geometry.surface import Surface
 from fabkit.patterns.cuts import _split_region
+from fabkit.patterns.evolution import evolve
 from fabkit.patterns.metrics import _coverage
 from fabkit.patterns.patch_patterns import _make_pattern, coverage_within
 from fabkit.patterns.patches import Patch, _components, _seams, boundary_polylines, sub_surface
-from fabkit.patterns.pattern import Pattern, _fingerprint, evolve
+from fabkit.patterns.value import Pattern, _fingerprint
 
 __all__ = ["FORMAT", "Patch", "Segmentation", "boundary_polylines", "coverage_within",
            "segment", "sub_surface"]
