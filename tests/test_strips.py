@@ -233,7 +233,7 @@ def test_threshold_deletes_near_tangent_rulings_and_fills_them(cyl):
     c, psi = _varying_angle_curve(cyl, math.radians(5), math.radians(60))
     thr = math.radians(20)
     t = S.tangent_developable(cyl, [c], width=100.0, threshold=thr, optimize=False,
-                              spacing=None)[0]
+                              spacing=None, gaps="fill")[0]
     # the conjugate of T on a cylinder is the generator, at angle psi from T
     expected = int(np.sum(psi < thr))
     assert abs(t.meta["deleted_rulings"] - expected) <= 1
@@ -244,7 +244,7 @@ def test_threshold_deletes_near_tangent_rulings_and_fills_them(cyl):
     assert np.min(np.abs(t.rulings[kept, 2])) > 1 - 1e-4
     # a smaller threshold deletes fewer rulings
     t2 = S.tangent_developable(cyl, [c], width=100.0, threshold=math.radians(10),
-                               optimize=False, spacing=None)[0]
+                               optimize=False, spacing=None, gaps="fill")[0]
     assert t2.meta["deleted_rulings"] < t.meta["deleted_rulings"]
 
 

@@ -5,6 +5,7 @@ from the discrete / curvature-tensor estimates."""
 from __future__ import annotations
 
 import itertools
+import math
 from typing import TYPE_CHECKING, Literal
 
 import numpy as np
@@ -189,3 +190,95 @@ def conjugate_rulings(surface: Surface, curve: SurfaceCurve, method: str = "disc
     r = _unit(r)
     r = np.where((_dot(r, B) < 0)[:, None], -r, r)
     return r, defined
+
+
+def discrete_developable(center: NDArray[np.float64], rulings: NDArray[np.float64],
+                         normals: NDArray[np.float64], max_turn: float = math.radians(3.0),
+                         iterations: int = 8) -> tuple[NDArray[np.float64], float]:
+    """Turn each ruling in its tangent plane so the ruled panel is developable as measured.
+
+    The characteristic lines of :func:`smooth_conjugate` make ``det(c′, r, r′)``
+    vanish for the continuous fields; with the second-order differences over the
+    samples by which :meth:`Strip.gaussian_curvature` measures the panel it is
+    O(h²), and |K| = det²/|x_u × x_v|⁴ grows near an edge of regression (|K| 1e-5 –
+    4e-2 of the surface's |K|max at the end rulings of a roof's panels). Here the
+    angle ``θ_i`` of each ruling about the normal ``n_i`` solves the k equations
+    ``det_i(θ) = 0`` of that very measurement (Newton's method, banded Jacobian by
+    grouped finite differences: ``det_i`` depends on ``θ_{i−2..i+2}`` at most), steps
+    clamped to ``max_turn`` — in the continuum ``det = −sin θ (κ_n cos θ + τ_g sin θ)``
+    has the conjugate direction as its root, so the rulings move by the O(h²) of the
+    differences, and only where they are far from asymptotic.
+
+    Parameters
+    ----------
+    center : (k, 3) float64
+        Centre curve (on every ruling).
+    rulings : (k, 3) float64
+        Unit rulings ⟂ ``normals``.
+    normals : (k, 3) float64
+        Unit normals of the panel's tangent planes along the centre.
+    max_turn : float
+        Largest turn per Newton step (radians).
+    iterations : int
+        Newton steps at most.
+
+    Returns
+    -------
+    rulings : (k, 3) float64
+        The turned rulings (the input where a step did not reduce ``max |det|``).
+    turned : float
+        Largest angle (radians) a ruling was turned by.
+    """
+    from scipy.linalg import solve_banded
+
+    from fabkit.strips.strip import Strip, _spaced
+
+    c = np.asarray(center, dtype=np.float64)
+    r0 = np.asarray(rulings, dtype=np.float64)
+    N = np.asarray(normals, dtype=np.float64)
+    k = len(c)
+    if k < 3:
+        return r0, 0.0
+    e2 = np.cross(N, r0)  # r(θ) = cos θ r0 + sin θ e2
+
+    u = np.asarray(Strip(c, c - r0, c + r0, N).arc_length)
+    fast = bool(_spaced(u).all()) and bool(np.all(np.diff(u) > 0))
+    dd = np.gradient(c, u, axis=0, edge_order=2)
+
+    def det(th: NDArray[np.float64]) -> NDArray[np.float64]:
+        r = np.cos(th)[:, None] * r0 + np.sin(th)[:, None] * e2
+        if not fast:  # the measurement itself (it skips near-duplicate samples)
+            return np.asarray(Strip(c, c - r, c + r, N)._ruled_terms()[0])
+        # what Strip._ruled_terms computes when every sample is used
+        dr = np.gradient(r, u, axis=0, edge_order=2)
+        return _dot(dd, np.cross(r, dr))
+
+    th = np.zeros(k)
+    f = det(th)
+    best = float(np.abs(f).max())
+    step = 1e-7
+    for _ in range(int(iterations)):
+        if best == 0.0:
+            break
+        ab = np.zeros((5, k))  # banded storage (2 below, 2 above the diagonal)
+        for m in range(5):
+            cols = np.arange(m, k, 5)
+            x = th.copy()
+            x[cols] += step
+            df = (det(x) - f) / step
+            for j in cols:
+                for i in range(max(0, j - 2), min(k, j + 3)):
+                    ab[2 + i - j, j] = df[i]
+        try:
+            dth = solve_banded((2, 2), ab, -f)
+        except (np.linalg.LinAlgError, ValueError):
+            break
+        if not np.all(np.isfinite(dth)):
+            break
+        new = th + np.clip(dth, -max_turn, max_turn)
+        fn = det(new)
+        if not float(np.abs(fn).max()) < best:
+            break
+        th, f, best = new, fn, float(np.abs(fn).max())
+    r = np.cos(th)[:, None] * r0 + np.sin(th)[:, None] * e2
+    return r, float(np.abs(th).max())

@@ -17,7 +17,12 @@ from fabkit._util.arrays import dot as _dot
 from fabkit._util.arrays import unit as _unit
 from fabkit.errors import GeometryError, InvalidInput
 from fabkit.strips.checks import _check_curve, _check_threshold, _check_width, _diagnose, _frame
-from fabkit.strips.conjugate import CONJUGATE, conjugate_rulings, smooth_conjugate
+from fabkit.strips.conjugate import (
+    CONJUGATE,
+    conjugate_rulings,
+    discrete_developable,
+    smooth_conjugate,
+)
 from fabkit.strips.polyline import _fill, _line_polyline, _param, _point_polyline, _side_of
 from fabkit.strips.sampling import MAX_AUTO_RULINGS, _curves_of, _pieces, resample_for_panels
 from fabkit.strips.strip import (
@@ -39,6 +44,13 @@ DEFAULT_WEIGHTS = {"neighbour": 1.0, "surface": 1.0, "geodesic": 1.0, "smooth": 
 #: Step-4 modes of :func:`tangent_developable` (``True`` is ``"trim"``).
 OPTIMIZE = ("trim", "free")
 
+#: What :func:`tangent_developable` does where rulings had to be deleted.
+GAPS = ("cut", "fill")
+
+#: Fewest rulings of a panel cut out of a longer one (``gaps="cut"``; second-order
+#: differences need three, and a piece of 3-4 rulings at a hole was all folding on a roof).
+MIN_PIECE_RULINGS = 5
+
 
 def _check_weights(weights: dict[str, float] | None) -> dict[str, float]:
     out = dict(DEFAULT_WEIGHTS)
@@ -54,7 +66,7 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
                         threshold: float = math.radians(20.0), *, conjugate: str = "smooth",
                         optimize: bool | str = True, weights: dict[str, float] | None = None,
                         max_nfev: int = 50, spacing: float | str | None = "auto",
-                        split_at_breakpoints: bool = True) -> list[Strip]:
+                        split_at_breakpoints: bool = True, gaps: str = "cut") -> list[Strip]:
     """Developable panels circumscribed to Φ along the even geodesics (paper 1, §3.1).
 
     The four steps of the paper, for each geodesic ``s_i`` with even ``i``:
@@ -62,8 +74,9 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
     1. rulings ``U_i(x)`` conjugate to the tangent ``T_i(x)`` (see
        :func:`conjugate_rulings`) — the tangent developable Ψ_i, tangent to Φ along s_i;
     2. rulings enclosing less than ``threshold`` with ``T_i`` (or undefined, where Φ is
-       flat along T) are deleted and the holes filled by interpolating the ruling angle
-       in the (T, B) plane over arc length;
+       flat along T) are deleted; the paper fills the holes by interpolating the ruling
+       angle in the (T, B) plane over arc length (``gaps="fill"``); by default
+       (``gaps="cut"``) the panel ends there and a new one starts after the hole;
     3. each ruling is trimmed at the points ``A_i(x)``, ``B_i(x)`` closest to the
        neighbour geodesics ``s_{i−1}``, ``s_{i+1}`` (line-to-polyline closest points);
        a side without a neighbour is trimmed at ``width/2`` from the curve, or, with
@@ -80,9 +93,20 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
     panel is developable by construction wherever no ruling had to be deleted, on
     irregular meshes too.
 
+    Why cut: interpolated rulings are not characteristic lines, so a filled panel is
+    not developable (on libigl's roof the 7 of 18 panels with filled holes reached 19×
+    the surface's |K|max, and the free step 4 that makes their quads planar took 1.5 s
+    per panel). Within Φ's tangent plane the conjugate direction is the only ruling of
+    a developable through the curve; near an asymptotic tangent it is the tangent
+    itself, and a developable that keeps its rulings away from it must tilt off Φ. So
+    each run of kept rulings (at least :data:`MIN_PIECE_RULINGS`) becomes its own panel,
+    developable by construction, and the holes are reported (``meta["cut"]``:
+    ``pieces``, their ``spans`` in arc length, ``uncovered_length`` of the curve); a
+    curve whose rulings are all near-tangent gets no panel.
+
     Beyond the paper: rulings that cross their neighbours inside the trimmed panel
-    (``Strip.singular_rulings``) are deleted and filled like the near-tangent ones
-    (up to six rounds); where the filled fan still turns too fast its turning rate is
+    (``Strip.singular_rulings``) are deleted like the near-tangent ones (up to six
+    rounds); with ``gaps="fill"``, where the filled fan still turns too fast its turning rate is
     limited so the edge of regression stays off the panel (``rate_limited_rulings``,
     those rulings are then only nearly conjugate); step 4 keeps the quads planar
     (weight ``developable``; 0 is the paper's formulation), and an optimum that would
@@ -124,14 +148,20 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
         A piecewise geodesic (``curve.breakpoints``, e.g. from the evolution method)
         gets one panel per geodesic piece: at a breakpoint the tangent, and with it the
         conjugate rulings, jump, and a panel across it would not unfold straight.
+    gaps : {"cut", "fill"}
+        Where rulings were deleted (step 2 and folding ones): ``"cut"`` (default) ends
+        the panel and starts the next after the hole; ``"fill"`` is the paper's
+        interpolation (with the turning-rate limit and, under ``optimize="trim"``, the
+        free step 4 for those panels).
 
     Returns
     -------
     list of Strip
         One panel per even-indexed curve ``s_0, s_2, s_4, …`` (per geodesic piece of
-        it with ``split_at_breakpoints``) in that order (ids ``S0, S1, …``;
+        it with ``split_at_breakpoints``, per run of kept rulings with ``gaps="cut"``)
+        in that order (ids ``S0, S1, …``;
         ``meta["curve_index"]`` is the curve's index ``i``, ``meta["piece"]`` the
-        piece). Each panel
+        piece, ``meta["cut"]["index"]`` the run). Each panel
         covers the band between its odd neighbours, so the odd curves carry no panel:
         they are the seams where neighbouring panels meet. ``meta`` also holds
         ``gaussian``/``abs_gaussian_max`` (after step 4), ``developability`` (before /
@@ -143,7 +173,7 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
     ------
     InvalidInput
         ``width`` ≤ 0, ``threshold`` outside (0°, 90°), a curve with < 2 points, no
-        curves, a single curve without ``width``, unknown ``conjugate`` or weights.
+        curves, a single curve without ``width``, unknown ``conjugate``, ``gaps`` or weights.
     GeometryError
         Both neighbours of a curve lie on the same side of it (curves out of order).
     """
@@ -170,6 +200,8 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
     if nfev < 1:
         raise InvalidInput(f"max_nfev must be >= 1, got {max_nfev!r}")
     mode = _check_optimize(optimize)
+    if gaps not in GAPS:
+        raise InvalidInput(f"gaps must be one of {', '.join(GAPS)}, got {gaps!r}")
     out: list[Strip] = []
     plans: list[TrimPlan] = []
     for i in range(0, len(cs), 2):
@@ -177,11 +209,11 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
         for j, piece in enumerate(pieces):
             hp = max(h, piece.length / MAX_AUTO_RULINGS) if (h is not None and auto) else h
             guide = resample_for_panels(surface, piece, hp) if hp is not None else piece
-            st, plan = _tangent_developable_one(surface, cs, i, guide, w, thr, conjugate, mode,
-                                                wts, nfev, f"S{len(out)}")
-            st.meta["piece"] = j
-            out.append(st)
-            plans.append(plan)
+            for st, plan in _tangent_developable_one(surface, cs, i, guide, w, thr, conjugate,
+                                                     mode, wts, nfev, len(out), gaps):
+                st.meta["piece"] = j
+                out.append(st)
+                plans.append(plan)
     if mode == "trim":
         trims, report = optimise_trims(plans, wts, nfev)
         out = [_retrimmed(surface, st, pl, v, report) for st, pl, v in zip(out, plans, trims)]
@@ -205,7 +237,8 @@ def _check_optimize(optimize: Any) -> str | None:
 def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: SurfaceCurve,
                              width: float | None, thr: float, conjugate: str,
                              optimize: str | None, weights: dict[str, float], max_nfev: int,
-                             sid: str) -> tuple[Strip, TrimPlan]:
+                             first_id: int, gaps: str) -> list[tuple[Strip, TrimPlan]]:
+    sid = f"S{first_id}"
     T, N, B = _frame(curve)
     p = np.asarray(curve.points, dtype=np.float64)
     k = len(p)
@@ -235,54 +268,115 @@ def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: Sur
                     f"side of it; give the curves in order across the pattern", ids=[i, j],
                     kind="curves")
             sides[sign], spacing[sign] = j, h
+    nb = (np.asarray(cs[sides[1.0]].points) if 1.0 in sides else None,
+          np.asarray(cs[sides[-1.0]].points) if -1.0 in sides else None)
     # Rulings that still cross their neighbours inside the trimmed panel (an edge of
-    # regression through it, the "weird" rulings of §3.1) are deleted and filled too.
+    # regression through it, the "weird" rulings of §3.1) are deleted too: filled
+    # (gaps="fill") or cut out (gaps="cut", each run of kept rulings its own panel).
     n_singular = 0
+    runs = [(0, k)]
+    turned = 0.0  # largest turn of a ruling by discrete_developable (radians)
     for _ in range(6):
         theta_f = _fill(s, theta, keep) if keep.any() else np.full(k, np.pi / 2)
         r = np.cos(theta_f)[:, None] * T + np.sin(theta_f)[:, None] * B
+        if gaps == "cut":
+            runs = _runs(keep, MIN_PIECE_RULINGS)
+            turned = 0.0
+            for a, b in runs:
+                r[a:b], t_ab = discrete_developable(p[a:b], r[a:b], N[a:b])
+                turned = max(turned, t_ab)
         v, has, trim = _trim(p, r, s, cs, sides, spacing, width, thr, i)
-        sing = Strip(p, p + v[1.0][:, None] * r, p + v[-1.0][:, None] * r, N,
-                     id=sid).singular_rulings() & keep
-        if not sing.any() or int((keep & ~sing).sum()) < 2:
+        sing = np.zeros(k, bool)
+        for a, b in runs:
+            sing[a:b] = Strip(p[a:b], p[a:b] + v[1.0][a:b, None] * r[a:b],
+                              p[a:b] + v[-1.0][a:b, None] * r[a:b], N[a:b],
+                              id=sid).singular_rulings()
+        sing &= keep
+        if not sing.any() or (gaps == "fill" and int((keep & ~sing).sum()) < 2):
             break
         keep &= ~sing
         n_singular += int(sing.sum())
-    # Still folding (a fan of filled rulings turning too fast): limit the turning rate
-    # so that the edge of regression stays outside the trimmed panel.
+    if gaps == "cut" and _runs(keep, MIN_PIECE_RULINGS) != runs:
+        runs = []  # the sixth round still found folding rulings: no trusted piece left
     n_limited = 0
-    for alpha in (0.9, 0.7, 0.5):
-        sing = Strip(p, p + v[1.0][:, None] * r, p + v[-1.0][:, None] * r, N,
-                     id=sid).singular_rulings()
-        if not sing.any():
-            break
-        limited = _limit_turning(s, theta_f, v[1.0], v[-1.0], alpha)
-        n_limited = int(np.sum(np.abs(limited - theta_f) > 1e-12))
-        theta_f = limited
-        r = np.cos(theta_f)[:, None] * T + np.sin(theta_f)[:, None] * B
-        v, has, trim = _trim(p, r, s, cs, sides, spacing, width, thr, i)
+    if gaps == "fill":
+        # Still folding (a fan of filled rulings turning too fast): limit the turning
+        # rate so that the edge of regression stays outside the trimmed panel.
+        for alpha in (0.9, 0.7, 0.5):
+            sing = Strip(p, p + v[1.0][:, None] * r, p + v[-1.0][:, None] * r, N,
+                         id=sid).singular_rulings()
+            if not sing.any():
+                break
+            limited = _limit_turning(s, theta_f, v[1.0], v[-1.0], alpha)
+            n_limited = int(np.sum(np.abs(limited - theta_f) > 1e-12))
+            theta_f = limited
+            r = np.cos(theta_f)[:, None] * T + np.sin(theta_f)[:, None] * B
+            v, has, trim = _trim(p, r, s, cs, sides, spacing, width, thr, i)
+    covered = sum(float(s[b - 1] - s[a]) for a, b in runs)
+    base: dict[str, Any] = {
+        "curve_index": i, "width": width, "threshold": thr, "conjugate": conjugate,
+        "gaps": gaps, "neighbours": {"left": sides.get(1.0), "right": sides.get(-1.0)},
+        "trim": {"left": trim[1.0], "right": trim[-1.0]},
+        "deleted_rulings": int((~keep).sum()), "deleted_mask": ~keep,
+        "deleted_by_threshold": n_threshold, "deleted_singular": n_singular,
+        "rate_limited_rulings": n_limited, "discrete_turn_max": turned,
+        "cut": {"pieces": len(runs), "rulings": [(int(a), int(b)) for a, b in runs],
+                "spans": [(float(s[a]), float(s[b - 1])) for a, b in runs],
+                "uncovered_length": float(s[-1] - s[0]) - covered,
+                "curve_length": float(s[-1] - s[0])},
+    }
+    out = []
+    for q, (a, b) in enumerate(runs):
+        sl = slice(a, b)
+        meta = dict(base)
+        meta["cut"] = {**base["cut"], "index": q}
+        if gaps == "cut":
+            meta["deleted_mask"] = np.zeros(b - a, bool)
+        sub = curve if (a, b) == (0, k) else _sub_curve(curve, a, b)
+        out.append(_panel(surface, f"S{first_id + q}", sub,
+                          p[sl], r[sl], N[sl], {1.0: v[1.0][sl], -1.0: v[-1.0][sl]},
+                          {1.0: has[1.0][sl], -1.0: has[-1.0][sl]}, sides, nb, meta,
+                          optimize, weights, max_nfev,
+                          bool((~keep[sl]).any() or n_limited > 0)))
+    return out
+
+
+def _runs(keep: NDArray[np.bool_], shortest: int) -> list[tuple[int, int]]:
+    """Index ranges ``[a, b)`` of the runs of True in ``keep`` with ≥ ``shortest`` samples."""
+    d = np.diff(np.concatenate([[0], keep.astype(np.int8), [0]]))
+    starts, stops = np.nonzero(d == 1)[0], np.nonzero(d == -1)[0]
+    return [(int(a), int(b)) for a, b in zip(starts, stops) if b - a >= shortest]
+
+
+def _sub_curve(curve: SurfaceCurve, a: int, b: int) -> Any:
+    """Samples ``a:b`` of the guiding curve (it has one sample per ruling)."""
+    from fabkit.geometry.curves import SurfaceCurve as _SC
+    bp = np.asarray(curve.breakpoints)
+    bp = bp[(bp > a) & (bp < b - 1)] - a
+    return _SC(curve.points[a:b], curve.faces[a:b], curve.barycentric[a:b],
+               curve.tangents[a:b], curve.normals[a:b], curve.hit_boundary, bp,
+               dict(curve.meta))
+
+
+def _panel(surface: Surface, sid: str, curve: SurfaceCurve, p: NDArray[np.float64],
+           r: NDArray[np.float64], N: NDArray[np.float64], v: dict[float, NDArray[np.float64]],
+           has: dict[float, NDArray[np.bool_]], sides: dict[float, int],
+           nb: tuple[NDArray[np.float64] | None, NDArray[np.float64] | None],
+           meta: dict[str, Any], optimize: str | None, weights: dict[str, float],
+           max_nfev: int, filled: bool) -> tuple[Strip, TrimPlan]:
+    """One panel from its rulings ``p + v·r`` (steps 3 and the per-panel step 4)."""
+    k = len(p)
     A0 = p + v[1.0][:, None] * r
     B0 = p + v[-1.0][:, None] * r
     lam = v[1.0] / (v[1.0] - v[-1.0])
     before = Strip(p, A0, B0, N, id=sid)
     Kb = np.abs(before.gaussian_extreme())
-    meta: dict[str, Any] = {
-        "curve_index": i, "width": width, "threshold": thr, "conjugate": conjugate,
-        "neighbours": {"left": sides.get(1.0), "right": sides.get(-1.0)},
-        "trim": {"left": trim[1.0], "right": trim[-1.0]},
-        "deleted_rulings": int((~keep).sum()), "deleted_mask": ~keep,
-        "deleted_by_threshold": n_threshold, "deleted_singular": n_singular,
-        "rate_limited_rulings": n_limited,
-    }
-    nb = (np.asarray(cs[sides[1.0]].points) if 1.0 in sides else None,
-          np.asarray(cs[sides[-1.0]].points) if -1.0 in sides else None)
     fit_before = {"neighbour_distance_max": _nbr_dist(A0, B0, nb, has),
                   "deviation_max": _deviation(surface, before)[0]}
     A, Bt = A0, B0
-    # Where rulings were deleted (near-tangent, undefined or folding) or rate-limited,
+    # Where rulings were filled (near-tangent, undefined or folding) or rate-limited,
     # the filled fan is no longer developable: that panel gets the paper's free step 4
     # (its quads made planar) before the joint trim, which then keeps its new rulings.
-    filled = bool((~keep).any() or n_limited > 0)
     meta["free_step"] = optimize == "free" or (optimize == "trim" and filled)
     if meta["free_step"]:
         # If the optimum folds rulings over each other where the start did not, retry
