@@ -266,7 +266,7 @@ def discrete_developable(center: NDArray[np.float64], rulings: NDArray[np.float6
             x = th.copy()
             x[cols] += step
             df = (det(x) - f) / step
-            for j in (int(x) for x in cols):
+            for j in (int(c_) for c_ in cols):
                 for i in range(max(0, j - 2), min(k, j + 3)):
                     ab[2 + i - j, j] = df[i]
         try:

@@ -175,7 +175,8 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
         ``width`` ≤ 0, ``threshold`` outside (0°, 90°), a curve with < 2 points, no
         curves, a single curve without ``width``, unknown ``conjugate``, ``gaps`` or weights.
     GeometryError
-        Both neighbours of a curve lie on the same side of it (curves out of order).
+        Both neighbours of a curve lie on the same side of it (curves out of order);
+        with ``gaps="cut"``, no curve has a run of kept rulings (no panel at all).
     """
     cs = _curves_of(curves)
     if not cs:
@@ -214,6 +215,12 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
                 st.meta["piece"] = j
                 out.append(st)
                 plans.append(plan)
+    if not out:
+        raise GeometryError(
+            f"no tangent-developable panel: along all {len(cs[::2])} even curves the rulings "
+            f"conjugate to the tangent lie within {math.degrees(thr):.3g}° of it (near-asymptotic "
+            "directions) or fold; use method 'binormal', a smaller threshold, or gaps='fill'",
+            kind="curves")
     if mode == "trim":
         trims, report = optimise_trims(plans, wts, nfev)
         out = [_retrimmed(surface, st, pl, v, report) for st, pl, v in zip(out, plans, trims)]

@@ -1,0 +1,159 @@
+"""Tangent developables where the tangent developable breaks down (issue 19, paper 1 §3.1).
+
+Oracles on jittered meshes (tests/_meshes.py): on a cylinder the direction conjugate to a
+tangent at angle ψ from the generators is the generator, so the rulings a threshold
+deletes are exactly those with ψ < threshold and the cut panels are pieces of the
+cylinder; on the hyperbolic paraboloid z = xy/c the line y = 0 is a ruling of the
+surface, asymptotic everywhere (its conjugate direction is the tangent itself); a
+ruled surface that is developable (a cylinder) is left as it is by
+:func:`discrete_developable`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from _meshes import cylinder, jittered, paraboloid
+
+from fabkit import strips as S
+from fabkit.errors import GeometryError, InvalidInput
+from fabkit.geometry.curves import SurfaceCurve
+from fabkit.strips.conjugate import discrete_developable, smooth_conjugate
+from fabkit.strips.strip import Strip
+
+R = 500.0
+
+
+@pytest.fixture(scope="module")
+def jcyl():
+    return jittered(cylinder(R, 1.6, 1000.0), 29, seed=11)
+
+
+def _on(surface, p, T, N):
+    loc = surface.locate(p)
+    return SurfaceCurve(np.asarray(loc.points), loc.faces, loc.barycentric, T, N)
+
+
+def _v_curve(surface, psi_end, psi_mid, n=121, half=300.0):
+    """A curve on the cylinder whose angle ψ to the generators runs psi_end → psi_mid →
+    psi_end linearly in z over z ∈ [−half, half]; also ψ at the samples and arc length."""
+    z = np.linspace(-half, half, n)
+    psi = psi_mid + (psi_end - psi_mid) * np.abs(z) / half
+    dphi = np.tan(psi) / R
+    phi = np.concatenate([[0.0], np.cumsum(0.5 * (dphi[1:] + dphi[:-1]) * np.diff(z))])
+    p = np.stack([R * np.cos(phi), R * np.sin(phi), z], 1)
+    T = np.stack([-R * np.sin(phi) * dphi, R * np.cos(phi) * dphi, np.ones_like(z)], 1)
+    N = np.stack([np.cos(phi), np.sin(phi), 0 * z], 1)
+    T /= np.linalg.norm(T, axis=1)[:, None]
+    return _on(surface, p, T, N), psi, z
+
+
+def test_a_near_asymptotic_stretch_cuts_the_panel_in_two(jcyl):
+    thr = math.radians(20.0)
+    c, psi, z = _v_curve(jcyl, math.radians(60.0), math.radians(5.0))
+    td = S.tangent_developable(jcyl, [c], width=100.0, threshold=thr)
+    assert len(td) == 2
+    assert [t.id for t in td] == ["S0", "S1"]
+    cut = td[0].meta["cut"]
+    assert cut["pieces"] == 2 and [t.meta["cut"]["index"] for t in td] == [0, 1]
+    # the hole is where ψ < 20°: |z| < 300·(20 − 5)/(60 − 5) = 81.8 mm, arc length
+    # ∫ dz / cos ψ. The uncovered length runs from the last kept ruling before it to the
+    # first after it: up to one ruling spacing h more on each side. The rulings (jet
+    # normals of a jittered mesh) are within ~1° of the generators and ψ moves
+    # 0.18°/mm, so each end can move by ~6 mm: 12 mm of slack either way
+    inside = psi < thr
+    dz = np.gradient(z)
+    hole = float(np.sum(dz[inside] / np.cos(psi[inside])))
+    h = float(np.median(np.diff(td[0].arc_length)))
+    assert hole - 12.0 < cut["uncovered_length"] < hole + 2 * h + 12.0
+    for t in td:
+        # the pieces are pieces of the cylinder: rulings along the generators, K = 0
+        assert np.degrees(np.arccos(np.abs(t.rulings[:, 2]).min())) < 2.0
+        assert t.meta["abs_gaussian_max"] < 1e-6 / R ** 2
+        assert t.meta["singular_rulings"] == 0
+        # and outside the hole, which ends at |z| = 81.8 mm (same slack as above)
+        assert np.all(np.abs(t.center[:, 2]) > 300.0 * 15.0 / 55.0 - 12.5)
+    # the paper's interpolation keeps one panel across the hole
+    (one,) = S.tangent_developable(jcyl, [c], width=100.0, threshold=thr, gaps="fill",
+                                   optimize=False)
+    assert one.meta["cut"]["pieces"] == 1 and one.meta["deleted_rulings"] > 0
+
+
+def test_bad_gaps(jcyl):
+    c, _, _ = _v_curve(jcyl, math.radians(60.0), math.radians(40.0), n=21)
+    with pytest.raises(InvalidInput, match="gaps must be one of cut, fill, got 'hole'"):
+        S.tangent_developable(jcyl, [c], width=100.0, gaps="hole")
+
+
+def test_asymptotic_everywhere_gives_no_panel_and_says_why():
+    """On z = xy/c the line y = 0 is straight (a geodesic) and asymptotic: the tangent
+    developable degenerates to the line itself."""
+    cc = 1000.0
+    s = jittered(lambda u, v: np.stack([400 * u, 400 * v, 160000 * u * v / cc], 1), 21,
+                 seed=5)
+    x = np.linspace(-300.0, 300.0, 41)
+    p = np.stack([x, 0 * x, 0 * x], 1)
+    T = np.tile(np.array([1.0, 0.0, 0.0]), (len(x), 1))
+    N = np.stack([0 * x, -x / cc, np.ones_like(x)], 1)
+    N /= np.linalg.norm(N, axis=1)[:, None]
+    c = _on(s, p, T, N)
+    with pytest.raises(GeometryError, match="no tangent-developable panel"):
+        S.tangent_developable(s, [c], width=100.0)
+    (filled,) = S.tangent_developable(s, [c], width=100.0, gaps="fill", optimize=False)
+    assert filled.meta["deleted_rulings"] == len(filled)
+
+
+def test_discrete_developable_leaves_a_developable_panel_alone():
+    """Generators of an exact cylinder along a helix: det(c′, r, r′) = 0 analytically;
+    the Newton step must not turn them (to rounding)."""
+    s = np.linspace(0.0, 600.0, 61)
+    psi = math.radians(50.0)
+    phi = s * math.sin(psi) / R
+    c = np.stack([R * np.cos(phi), R * np.sin(phi), s * math.cos(psi)], 1)
+    N = np.stack([np.cos(phi), np.sin(phi), 0 * phi], 1)
+    r = np.tile(np.array([0.0, 0.0, 1.0]), (len(s), 1))
+    out, turned = discrete_developable(c, r, N)
+    assert turned < 1e-9
+    assert np.allclose(out, r, atol=1e-9)
+
+
+def test_discrete_developable_zeroes_the_measured_curvature_on_a_jittered_paraboloid():
+    """z = a x² + b y² along the geodesic y = 0 (a plane of symmetry): the smoothed
+    characteristic lines leave the O(h²) of the panel's second-order differences; the
+    turned rulings make the measured K vanish, move by well under a degree and stay
+    conjugate to the tangent: II(t, r) = 0 with the analytic Hessian."""
+    a, b = 2.5e-4, 1.0e-4
+    s = jittered(paraboloid(2000.0, a, b), 25, seed=3)
+    x = np.linspace(-800.0, 800.0, 41)
+    p = np.stack([x, 0 * x, a * x * x], 1)
+    T = np.stack([np.ones_like(x), 0 * x, 2 * a * x], 1)
+    T /= np.linalg.norm(T, axis=1)[:, None]
+    N = np.stack([-2 * a * x, 0 * x, np.ones_like(x)], 1)
+    N /= np.linalg.norm(N, axis=1)[:, None]
+    c = _on(s, p, T, N)
+    cen, t, n, r, defined = smooth_conjugate(s, c)
+    assert defined.all()
+    w = 200.0
+
+    def strip(rr):
+        return Strip(cen, cen + 0.5 * w * rr, cen - 0.5 * w * rr, n)
+
+    k0 = np.abs(strip(r).gaussian_extreme()).max()
+    r1, turned = discrete_developable(cen, r, n)
+    k1 = np.abs(strip(r1).gaussian_extreme()).max()
+    kmax = 4 * a * b
+    assert k0 > 1e-12 * kmax  # there is something to remove
+    # K ∝ det²: rounding of det (~1e-16 of |c′||r′| ~ 1/R) leaves ~1e-30 of 1/R²; a
+    # margin of 1e8 over that
+    assert k1 < 1e-20 * kmax
+    assert np.degrees(turned) < 0.5
+    assert np.allclose(np.einsum("ij,ij->i", r1, n), 0.0, atol=1e-12)  # in the tangent plane
+    # conjugate to t: II(t, r) = fxx tx rx + fyy ty ry (+ cross terms, zero here) over
+    # √(1 + |∇f|²); relative to |II(t, t)| — measured ≤ 0.02 before and after
+    xx = cen[:, 0]
+    g = np.sqrt(1 + 4 * a * a * xx * xx)
+    ii_tr = (2 * a * t[:, 0] * r1[:, 0] + 2 * b * t[:, 1] * r1[:, 1]) / g
+    ii_tt = (2 * a * t[:, 0] ** 2 + 2 * b * t[:, 1] ** 2) / g
+    assert np.abs(ii_tr / ii_tt).max() < 0.05
