@@ -1,18 +1,25 @@
 """Benchmark of tangent-developable panels on irregular and real meshes (issue 19).
 
 For each case, in one run on this machine, the same curves go through
-:func:`fabkit.strips.tangent_developable` twice through the public API:
+:func:`fabkit.strips.tangent_developable` three times through the public API:
 
-* **before** — the method as it was (``conjugate="discrete"``: rulings from the
-  interpolated vertex normals; ``optimize="free"``: the paper's per-panel step 4);
-* **now** — the defaults (rulings from the smoothed tangent-plane field, joint trim
-  optimisation; panels with deleted rulings also get the free step).
+* **paper** — the method as first landed (``conjugate="discrete"``: rulings from the
+  interpolated vertex normals; ``optimize="free"``: the paper's per-panel step 4;
+  ``gaps="fill"``: holes filled by interpolation);
+* **start** — the defaults at the start of this stop (issue 19, second round): smoothed
+  conjugate rulings, joint trim, holes filled by interpolation and those panels given
+  the free step (``gaps="fill"`` is that path unchanged);
+* **now** — the defaults: holes cut (``gaps="cut"``), rulings turned so the measured
+  det(c′, r, r′) vanishes (:func:`fabkit.strips.conjugate.discrete_developable`).
 
-Printed per case: seconds per panel (and the ratio before/now), and the figures of
-issue 19's goals: panel |K|max relative to the surface's |K|max (for the cylinder,
-whose K is 0, relative to 1/R²), deviation from the surface and the largest seam
-gap / overlap relative to the panel width, and the number of panels with deleted
-rulings (where the tangent developable is not defined: near-asymptotic directions).
+Printed per case: seconds per panel (and the ratios), and the figures of issue 19's
+goals: panel |K|max relative to the surface's |K|max (for the cylinder, whose K is 0,
+relative to 1/R²), deviation from the surface and the largest seam gap / overlap
+relative to the median panel width; as an independent check of developability the
+largest non-planarity of a quad ``A_i B_i B_{i+1} A_{i+1}`` of the triangle strip (the
+distance of its fourth corner from the plane of the other three) relative to the width;
+the number of panels with deleted (filled) rulings, and under ``gaps="cut"`` the share
+of the even curves' length left without panel (near-asymptotic or folding stretches).
 
 Cases: a jittered cylinder and a jittered paraboloid (Delaunay of seeded random
 points on the exact surface, as in the tests), and the real meshes
@@ -78,34 +85,53 @@ CASES = {"cyl": case_cyl, "para": case_para,
          "hypar": lambda: _real("hypar.obj", 0.5)}
 
 
+def _warp(t):
+    A, B = t.left, t.right
+    a, b, c = A[1:] - A[:-1], B[:-1] - A[:-1], B[1:] - A[:-1]
+    n = np.cross(a, b)
+    h = np.abs(np.einsum("ij,ij->i", c, n)) / np.maximum(np.linalg.norm(n, axis=1), 1e-300)
+    return float(h.max()) if len(h) else 0.0
+
+
 def _run(s, cs, w, kscale, **kw):
     t0 = time.perf_counter()
     td = S.tangent_developable(s, cs, width=w, **kw)
     dt = (time.perf_counter() - t0) / len(td)
     ev = S.evaluate(td, s)
     wd = float(np.median(np.concatenate([t.widths for t in td])))
-    ok = [p for t, p in zip(td, ev.panels) if t.meta["deleted_rulings"] == 0]
-    k_ok = max((p.abs_gaussian_max for p in ok), default=0.0) / kscale
-    return {"s": dt, "n": len(td), "K": ev.abs_gaussian_max / kscale, "K_ok": k_ok,
-            "n_ok": len(ok), "dev": ev.deviation_max / wd, "gap": ev.max_gap / wd,
-            "ovl": ev.max_overlap / wd}
+    filled = [t for t in td if t.meta["deleted_rulings"] > 0]
+    # length of the even curves without panel (cut holes, curves with no panel at all)
+    total = sum(float(c.length) for c in cs[::2])
+    covered = sum(t.meta["cut"]["spans"][t.meta["cut"]["index"]][1]
+                  - t.meta["cut"]["spans"][t.meta["cut"]["index"]][0] for t in td)
+    unc, tot = total - covered, total
+    return {"s": dt, "n": len(td), "K": ev.abs_gaussian_max / kscale, "n_filled": len(filled),
+            "dev": ev.deviation_max / wd, "gap": ev.max_gap / wd, "ovl": ev.max_overlap / wd,
+            "warp": max(_warp(t) for t in td) / wd, "unc": unc / tot if tot else 0.0}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", nargs="*", default=list(CASES), choices=list(CASES))
+    ap.add_argument("--no-paper", action="store_true", help="skip the slow first-landed path")
     a = ap.parse_args()
     for name in a.cases:
         s, cs, w, kscale = CASES[name]()
         print(f"{name}: {s}, {len(cs)} curves, width {w:g} {s.units}, K scale {kscale:.3g}")
-        before = _run(s, cs, w, kscale, conjugate="discrete", optimize="free")
-        now = _run(s, cs, w, kscale)
-        for label, r in (("before", before), ("now", now)):
-            print(f"  {label:6s} {r['s']:.3f} s/panel ({r['n']} panels); |K|max/scale "
-                  f"{r['K']:.3g} (on the {r['n_ok']} panels without deleted rulings "
-                  f"{r['K_ok']:.3g}); deviation/w {r['dev']:.4f}; gap/w {r['gap']:.4f}, "
-                  f"overlap/w {r['ovl']:.4f}")
-        print(f"  time per panel before/now: {before['s'] / now['s']:.1f}x")
+        runs = {}
+        if not a.no_paper:
+            runs["paper"] = _run(s, cs, w, kscale, conjugate="discrete", optimize="free",
+                                 gaps="fill")
+        runs["start"] = _run(s, cs, w, kscale, gaps="fill")
+        runs["now"] = _run(s, cs, w, kscale)
+        for label, r in runs.items():
+            print(f"  {label:6s} {r['s']:.3f} s/panel ({r['n']} panels, {r['n_filled']} on curves "
+                  f"with deleted rulings); |K|max/scale {r['K']:.3g}; quad warp/w {r['warp']:.2g}; "
+                  f"deviation/w {r['dev']:.4f}; gap/w {r['gap']:.4f}, overlap/w "
+                  f"{r['ovl']:.4f}; uncovered {100 * r['unc']:.1f} % of the curves")
+        ratios = ", ".join(f"{lab}/now {r['s'] / runs['now']['s']:.1f}x"
+                           for lab, r in runs.items() if lab != "now")
+        print(f"  time per panel: {ratios}")
 
 
 if __name__ == "__main__":

@@ -256,9 +256,10 @@ def discrete_developable(center: NDArray[np.float64], rulings: NDArray[np.float6
     th = np.zeros(k)
     f = det(th)
     best = float(np.abs(f).max())
+    done = 1e-12 * best  # K ∝ det²: 1e-24 of the start's, far below any use
     step = 1e-7
     for _ in range(int(iterations)):
-        if best == 0.0:
+        if best <= done:
             break
         ab = np.zeros((5, k))  # banded storage (2 below, 2 above the diagonal)
         for m in range(5):
@@ -266,9 +267,9 @@ def discrete_developable(center: NDArray[np.float64], rulings: NDArray[np.float6
             x = th.copy()
             x[cols] += step
             df = (det(x) - f) / step
-            for j in (int(c_) for c_ in cols):
-                for i in range(max(0, j - 2), min(k, j + 3)):
-                    ab[2 + i - j, j] = df[i]
+            for d in range(-2, 3):  # row j + d of column j: ab[2 + d, j]
+                ok = (cols + d >= 0) & (cols + d < k)
+                ab[2 + d, cols[ok]] = df[cols[ok] + d]
         try:
             dth = solve_banded((2, 2), ab, -f)
         except (np.linalg.LinAlgError, ValueError):

@@ -349,7 +349,10 @@ def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: Sur
 
 
 def _runs(keep: NDArray[np.bool_], shortest: int) -> list[tuple[int, int]]:
-    """Index ranges ``[a, b)`` of the runs of True in ``keep`` with ≥ ``shortest`` samples."""
+    """Index ranges ``[a, b)`` of the runs of True in ``keep`` with ≥ ``shortest`` samples
+    (all of it when all is kept)."""
+    if keep.all() and len(keep) >= 2:  # nothing cut: the whole curve, however short
+        return [(0, len(keep))]
     d = np.diff(np.concatenate([[0], keep.astype(np.int8), [0]]))
     starts, stops = np.nonzero(d == 1)[0], np.nonzero(d == -1)[0]
     return [(int(a), int(b)) for a, b in zip(starts, stops) if b - a >= shortest]
@@ -420,14 +423,15 @@ def _panel(surface: Surface, sid: str, curve: SurfaceCurve, p: NDArray[np.float6
                         {1.0: nb[0], -1.0: nb[1]})
     strip = Strip(p, A, Bt, N, id=sid, method="tangent-developable", surface=surface,
                   curve=curve, meta=meta)
-    _diagnose(strip, surface)
+    # the joint step 4 measures the deviation of the final panel (_retrimmed)
+    _diagnose(strip, None if (optimize == "trim" and not meta["free_step"]) else surface)
     Ka = np.abs(strip.gaussian_extreme())
     meta["developability"] = {
         "before": {"abs_gaussian_max": float(Kb.max()), "abs_gaussian_mean": float(Kb.mean())},
         "after": {"abs_gaussian_max": float(Ka.max()), "abs_gaussian_mean": float(Ka.mean())}}
     meta["fit"] = {"before": fit_before,
                    "after": {"neighbour_distance_max": _nbr_dist(A, Bt, nb, has),
-                             "deviation_max": strip.meta["deviation_max"]}}
+                             "deviation_max": strip.meta.get("deviation_max", math.nan)}}
     meta["_has"], meta["_nb"] = has, nb
     return strip, plan
 
