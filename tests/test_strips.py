@@ -305,11 +305,21 @@ def test_paper_weights_without_developability_term(roof_setup):
     assert b.meta["abs_gaussian_max"] < a.meta["abs_gaussian_max"]
 
 
-def test_curves_out_of_order_raise(roof_setup):
+def test_curves_out_of_order_warn_and_the_farther_neighbour_is_ignored(roof_setup):
     s, cs = roof_setup
-    with pytest.raises(GeometryError, match="same side"):
-        # curve 2 (cs[2]) has its neighbours cs[4] and cs[5] both on the same side
-        S.tangent_developable(s, [cs[3], cs[4], cs[2], cs[5]], width=100.0, optimize=False)
+    # curve 2 (cs[2]) has its neighbours cs[4] (100 mm off) and cs[5] (300 mm) on one side
+    with pytest.warns(RuntimeWarning, match="same side of it; its panel ignores curve 3"):
+        td = S.tangent_developable(s, [cs[3], cs[4], cs[2], cs[5]], width=100.0,
+                                   optimize=False)
+    t = next(t for t in td if t.meta["curve_index"] == 2)
+    assert t.meta["neighbours"]["ignored"] == 3
+    # trimmed at cs[4] on one side, at width/2 = 50 mm on the other
+    assert sorted(t.meta["trim"].values()) == ["neighbour", "width"]
+    off = t.center_offsets if t.meta["trim"]["left"] == "width" else t.widths - t.center_offsets
+    assert np.allclose(off, 50.0)
+    with pytest.raises(GeometryError, match="same side of it and no width"), \
+            pytest.warns(RuntimeWarning, match="same side"):
+        S.tangent_developable(s, [cs[3], cs[4], cs[2], cs[5]], optimize=False)
 
 
 # ---------------------------------------------------------------------------- evaluation

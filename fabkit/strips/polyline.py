@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.spatial import cKDTree
 
 from fabkit._util.arrays import dot as _dot
 
@@ -82,10 +83,17 @@ def _point_polyline(X: NDArray[np.float64], P: NDArray[np.float64],
 
 def _side_of(p: NDArray[np.float64], B: NDArray[np.float64], P: NDArray[np.float64],
              ) -> tuple[float, float]:
-    """Which side (+1 = +B, −1) a neighbour polyline is on, and its median distance."""
-    q, _, _ = _point_polyline(p, P)
-    off = _dot(q - p, B)
-    return (1.0 if float(np.median(off)) >= 0 else -1.0), float(np.median(np.abs(off)))
+    """Which side (+1 = +B, −1) a neighbour polyline is on, and its median distance.
+
+    Measured from the neighbour's points to their closest points on the curve ``p``,
+    over those whose closest point is not an end of the curve (beyond its ends a
+    neighbour of another length swings to either side); all points if fewer than three
+    are inside."""
+    q, _, inside = _point_polyline(P, p)
+    _, j = cKDTree(p).query(q)  # B at the curve's sample nearest the foot
+    off = _dot(P - q, B[j])
+    use = inside if int(inside.sum()) >= 3 else np.ones(len(P), bool)
+    return (1.0 if float(np.median(off[use])) >= 0 else -1.0), float(np.median(np.abs(off[use])))
 
 
 def _fill(s: NDArray[np.float64], values: NDArray[np.float64],

@@ -6,6 +6,7 @@ and optimised (per panel, or all panels together in :mod:`fabkit.strips.trim_opt
 from __future__ import annotations
 
 import math
+import warnings
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -175,8 +176,10 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
         ``width`` ≤ 0, ``threshold`` outside (0°, 90°), a curve with < 2 points, no
         curves, a single curve without ``width``, unknown ``conjugate``, ``gaps`` or weights.
     GeometryError
-        Both neighbours of a curve lie on the same side of it (curves out of order);
-        with ``gaps="cut"``, no curve has a run of kept rulings (no panel at all).
+        Both neighbours of a curve lie on the same side of it and ``width`` is None
+        (with a width the farther one is ignored, ``meta["neighbours"]["ignored"]``, and
+        a RuntimeWarning says so); with ``gaps="cut"``, no curve has a run of kept
+        rulings (no panel at all).
     """
     cs = _curves_of(curves)
     if not cs:
@@ -266,15 +269,28 @@ def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: Sur
     # step 3: trim at the neighbours
     sides: dict[float, int] = {}
     spacing: dict[float, float] = {}
+    dropped = None
     for j in (i - 1, i + 1):
         if 0 <= j < len(cs):
             sign, h = _side_of(p, B, np.asarray(cs[j].points))
             if sign in sides:
-                raise GeometryError(
-                    f"curves {sides[sign]} and {j}, both neighbours of curve {i}, lie on the same "
-                    f"side of it; give the curves in order across the pattern", ids=[i, j],
-                    kind="curves")
+                # Both neighbours on one side (curves out of order, or crossing curves of
+                # a pattern on a doubly curved surface): the nearer one trims that side,
+                # the other side is trimmed as if it had no neighbour.
+                far = j if h >= spacing[sign] else sides[sign]
+                warnings.warn(
+                    f"curves {sides[sign]} and {j}, both neighbours of curve {i}, lie on the "
+                    f"same side of it; its panel ignores curve {far} (give the curves in order "
+                    "across the pattern)", RuntimeWarning, stacklevel=4)
+                dropped = far
+                if far == j:
+                    continue
             sides[sign], spacing[sign] = j, h
+    if len(sides) == 1 and width is None and dropped is not None:
+        raise GeometryError(
+            f"curve {i}: both neighbours lie on the same side of it and no width was given "
+            "for the other side; give the curves in order across the pattern, or width=...",
+            ids=[i, dropped], kind="curves")
     nb = (np.asarray(cs[sides[1.0]].points) if 1.0 in sides else None,
           np.asarray(cs[sides[-1.0]].points) if -1.0 in sides else None)
     # Rulings that still cross their neighbours inside the trimmed panel (an edge of
@@ -322,7 +338,8 @@ def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: Sur
     covered = sum(float(s[b - 1] - s[a]) for a, b in runs)
     base: dict[str, Any] = {
         "curve_index": i, "width": width, "threshold": thr, "conjugate": conjugate,
-        "gaps": gaps, "neighbours": {"left": sides.get(1.0), "right": sides.get(-1.0)},
+        "gaps": gaps, "neighbours": {"left": sides.get(1.0), "right": sides.get(-1.0),
+                                     "ignored": dropped},
         "trim": {"left": trim[1.0], "right": trim[-1.0]},
         "deleted_rulings": int((~keep).sum()), "deleted_mask": ~keep,
         "deleted_by_threshold": n_threshold, "deleted_singular": n_singular,
