@@ -209,6 +209,14 @@ def discrete_developable(center: NDArray[np.float64], rulings: NDArray[np.float6
     has the conjugate direction as its root, so the rulings move by the O(h²) of the
     differences, and only where they are far from asymptotic.
 
+    The other discrete notion of developability, planar quads between consecutive
+    rulings (``det(c_{i+1} − c_i, r_i, r_{i+1}) = 0``, k − 1 conditions), cannot hold
+    with these k at the same time. With the measured det zeroed, the largest distance
+    of a quad corner from the plane of the other three was 4.6e-4 of the width on
+    libigl's roof and 2.5e-3 on an 81-vertex hypar whose panels have 6–21 rulings
+    (5.6e-4 without the turn, which leaves the measured |K| at 3.3e-4 of the
+    surface's |K|max there).
+
     Parameters
     ----------
     center : (k, 3) float64
