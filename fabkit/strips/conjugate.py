@@ -194,7 +194,7 @@ def conjugate_rulings(surface: Surface, curve: SurfaceCurve, method: str = "disc
 
 def discrete_developable(center: NDArray[np.float64], rulings: NDArray[np.float64],
                          normals: NDArray[np.float64], max_turn: float = math.radians(3.0),
-                         iterations: int = 8) -> tuple[NDArray[np.float64], float]:
+                         iterations: int = 12) -> tuple[NDArray[np.float64], float]:
     """Turn each ruling in its tangent plane so the ruled panel is developable as measured.
 
     The characteristic lines of :func:`smooth_conjugate` make ``det(c′, r, r′)``
@@ -203,10 +203,11 @@ def discrete_developable(center: NDArray[np.float64], rulings: NDArray[np.float6
     O(h²), and |K| = det²/|x_u × x_v|⁴ grows near an edge of regression (|K| 1e-5 –
     4e-2 of the surface's |K|max at the end rulings of a roof's panels). Here the
     angle ``θ_i`` of each ruling about the normal ``n_i`` solves the k equations
-    ``det_i(θ) = 0`` of that very measurement (Newton's method, banded Jacobian by
-    grouped finite differences: ``det_i`` depends on ``θ_{i−2..i+2}`` at most), steps
-    clamped to ``max_turn`` — in the continuum ``det = −sin θ (κ_n cos θ + τ_g sin θ)``
-    has the conjugate direction as its root, so the rulings move by the O(h²) of the
+    ``det_i(θ) = 0`` of that very measurement (banded Jacobian by grouped finite
+    differences: ``det_i`` depends on ``θ_{i−2..i+2}`` at most; Levenberg–Marquardt
+    damping), turns bounded by ``max_turn``. In the continuum
+    ``det = −sin θ (κ_n cos θ + τ_g sin θ)`` has the conjugate direction as its root,
+    so the rulings move by the O(h²) of the
     differences, and only where they are far from asymptotic.
 
     The other discrete notion of developability, planar quads between consecutive
@@ -226,9 +227,10 @@ def discrete_developable(center: NDArray[np.float64], rulings: NDArray[np.float6
     normals : (k, 3) float64
         Unit normals of the panel's tangent planes along the centre.
     max_turn : float
-        Largest turn per Newton step (radians).
+        Largest turn of a ruling (radians): near an asymptotic direction the
+        condition is ill-posed (∂det/∂θ → 0) and the ruling stops there.
     iterations : int
-        Newton steps at most.
+        Jacobian evaluations at most.
 
     Returns
     -------
@@ -237,8 +239,6 @@ def discrete_developable(center: NDArray[np.float64], rulings: NDArray[np.float6
     turned : float
         Largest angle (radians) a ruling was turned by.
     """
-    from scipy.linalg import solve_banded
-
     from fabkit.strips.strip import Strip, _spaced
 
     c = np.asarray(center, dtype=np.float64)
@@ -263,31 +263,42 @@ def discrete_developable(center: NDArray[np.float64], rulings: NDArray[np.float6
 
     th = np.zeros(k)
     f = det(th)
-    best = float(np.abs(f).max())
-    done = 1e-12 * best  # K ∝ det²: 1e-24 of the start's, far below any use
+    cost = float(f @ f)
+    done = 1e-12 * float(np.abs(f).max())  # K ∝ det²: 1e-24 of the start's
     step = 1e-7
+    lam = -1.0
+    idx = np.arange(k)
     for _ in range(int(iterations)):
-        if best <= done:
+        if float(np.abs(f).max()) <= done:
             break
-        ab = np.zeros((5, k))  # banded storage (2 below, 2 above the diagonal)
+        J = np.zeros((k, k))  # banded: row j + d of column j, |d| ≤ 2
         for m in range(5):
             cols = np.arange(m, k, 5)
             x = th.copy()
             x[cols] += step
             df = (det(x) - f) / step
-            for d in range(-2, 3):  # row j + d of column j: ab[2 + d, j]
+            for d in range(-2, 3):
                 ok = (cols + d >= 0) & (cols + d < k)
-                ab[2 + d, cols[ok]] = df[cols[ok] + d]
-        try:
-            dth = solve_banded((2, 2), ab, -f)
-        except (np.linalg.LinAlgError, ValueError):
+                J[cols[ok] + d, cols[ok]] = df[cols[ok] + d]
+        JtJ, g = J.T @ J, J.T @ f
+        if lam < 0:
+            lam = 1e-6 * max(float(np.mean(np.diag(JtJ))), 1e-300)
+        for _ in range(8):  # Levenberg–Marquardt: raise the damping until the cost falls
+            A = JtJ.copy()
+            A[idx, idx] += lam
+            try:
+                dth = np.linalg.solve(A, -g)
+            except np.linalg.LinAlgError:
+                dth = np.full(k, np.nan)
+            if np.all(np.isfinite(dth)):
+                new = np.clip(th + dth, -max_turn, max_turn)
+                fn = det(new)
+                if float(fn @ fn) < cost:
+                    lam *= 0.3
+                    break
+            lam *= 10.0
+        else:
             break
-        if not np.all(np.isfinite(dth)):
-            break
-        new = th + np.clip(dth, -max_turn, max_turn)
-        fn = det(new)
-        if not float(np.abs(fn).max()) < best:
-            break
-        th, f, best = new, fn, float(np.abs(fn).max())
+        th, f, cost = new, fn, float(fn @ fn)
     r = np.cos(th)[:, None] * r0 + np.sin(th)[:, None] * e2
     return r, float(np.abs(th).max())
