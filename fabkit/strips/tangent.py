@@ -52,6 +52,12 @@ GAPS = ("cut", "fill")
 #: differences need three, and a piece of 3-4 rulings at a hole was all folding on a roof).
 MIN_PIECE_RULINGS = 5
 
+#: Under ``gaps="cut"`` with ``conjugate="smooth"``, rulings whose |K| at the centre stays
+#: above this fraction of the surface's |K|max (for a nearly developable surface, of 1 % of
+#: its largest κ²) after :func:`discrete_developable` are cut out too (a tenth of issue
+#: 19's goal of 1e-6).
+UNRESOLVED_K = 1e-7
+
 
 def _check_weights(weights: dict[str, float] | None) -> dict[str, float]:
     out = dict(DEFAULT_WEIGHTS)
@@ -101,7 +107,11 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
     a developable through the curve; near an asymptotic tangent it is the tangent
     itself, and a developable that keeps its rulings away from it must tilt off Φ. So
     each run of kept rulings (at least :data:`MIN_PIECE_RULINGS`) becomes its own panel,
-    developable by construction, and the holes are reported (``meta["cut"]``:
+    developable by construction (its rulings turned in the tangent plane so the
+    measured det(c′, r, r′) vanishes, :func:`discrete_developable`, ≤ 3°; rulings where
+    that is ill-posed, next to an asymptotic tangent, are cut out too:
+    ``meta["deleted_unresolved"]``, :data:`UNRESOLVED_K`), and the holes are reported
+    (``meta["cut"]``:
     ``pieces``, their ``spans`` in arc length, ``uncovered_length`` of the curve); a
     curve whose rulings are all near-tangent gets no panel.
 
@@ -206,6 +216,12 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
     mode = _check_optimize(optimize)
     if gaps not in GAPS:
         raise InvalidInput(f"gaps must be one of {', '.join(GAPS)}, got {gaps!r}")
+    # |K| scale of the cut (UNRESOLVED_K): the surface's |K|max, for a (nearly)
+    # developable Φ 1 % of its largest κ² (1/R² for a cylinder of radius R)
+    cv = surface.curvature(estimator="jet")
+    kap = np.nan_to_num(np.maximum(np.abs(np.asarray(cv.k1)), np.abs(np.asarray(cv.k2))))
+    k_ref = max(float(np.nanmax(np.abs(np.asarray(cv.gaussian)))), 1e-2 * float(kap.max()) ** 2,
+                1e-300)
     out: list[Strip] = []
     plans: list[TrimPlan] = []
     for i in range(0, len(cs), 2):
@@ -214,7 +230,7 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
             hp = max(h, piece.length / MAX_AUTO_RULINGS) if (h is not None and auto) else h
             guide = resample_for_panels(surface, piece, hp) if hp is not None else piece
             for st, plan in _tangent_developable_one(surface, cs, i, guide, w, thr, conjugate,
-                                                     mode, wts, nfev, len(out), gaps):
+                                                     mode, wts, nfev, len(out), gaps, k_ref):
                 st.meta["piece"] = j
                 out.append(st)
                 plans.append(plan)
@@ -247,7 +263,8 @@ def _check_optimize(optimize: Any) -> str | None:
 def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: SurfaceCurve,
                              width: float | None, thr: float, conjugate: str,
                              optimize: str | None, weights: dict[str, float], max_nfev: int,
-                             first_id: int, gaps: str) -> list[tuple[Strip, TrimPlan]]:
+                             first_id: int, gaps: str, k_ref: float,
+                             ) -> list[tuple[Strip, TrimPlan]]:
     sid = f"S{first_id}"
     T, N, B = _frame(curve)
     p = np.asarray(curve.points, dtype=np.float64)
@@ -299,15 +316,23 @@ def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: Sur
     n_singular = 0
     runs = [(0, k)]
     turned = 0.0  # largest turn of a ruling by discrete_developable (radians)
+    n_unresolved = 0
     for _ in range(6):
         theta_f = _fill(s, theta, keep) if keep.any() else np.full(k, np.pi / 2)
         r = np.cos(theta_f)[:, None] * T + np.sin(theta_f)[:, None] * B
         if gaps == "cut":
             runs = _runs(keep, MIN_PIECE_RULINGS)
             turned = 0.0
+            unresolved = np.zeros(k, bool)
             for a, b in runs:
                 r[a:b], t_ab = discrete_developable(p[a:b], r[a:b], N[a:b])
                 turned = max(turned, t_ab)
+                # where the turn could not make it developable (kept rulings close to
+                # asymptotic: the condition is ill-posed there) the panel is cut too
+                kc = Strip(p[a:b], p[a:b] - r[a:b], p[a:b] + r[a:b],
+                           N[a:b]).gaussian_curvature()
+                if conjugate == "smooth":  # (the others are noise-limited: cut all)
+                    unresolved[a:b] = np.abs(kc) > UNRESOLVED_K * k_ref
         v, has, trim = _trim(p, r, s, cs, sides, spacing, width, thr, i)
         sing = np.zeros(k, bool)
         for a, b in runs:
@@ -315,6 +340,9 @@ def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: Sur
                               p[a:b] + v[-1.0][a:b, None] * r[a:b], N[a:b],
                               id=sid).singular_rulings()
         sing &= keep
+        if gaps == "cut":
+            n_unresolved += int((unresolved & keep & ~sing).sum())
+            sing |= unresolved & keep
         if not sing.any() or (gaps == "fill" and int((keep & ~sing).sum()) < 2):
             break
         keep &= ~sing
@@ -344,6 +372,7 @@ def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: Sur
         "deleted_rulings": int((~keep).sum()), "deleted_mask": ~keep,
         "deleted_by_threshold": n_threshold, "deleted_singular": n_singular,
         "rate_limited_rulings": n_limited, "discrete_turn_max": turned,
+        "deleted_unresolved": n_unresolved,
         "cut": {"pieces": len(runs), "rulings": [(int(a), int(b)) for a, b in runs],
                 "spans": [(float(s[a]), float(s[b - 1])) for a, b in runs],
                 "uncovered_length": float(s[-1] - s[0]) - covered,
