@@ -10,8 +10,9 @@ Two ways to turn the curves of a geodesic pattern into ruled panel surfaces
 * :func:`tangent_developable` (§3.1, Figs. 9–10, :mod:`fabkit.strips.tangent`, its
   rulings from :mod:`fabkit.strips.conjugate`) — the panel is the developable
   surface circumscribed to the design surface Φ along an even-indexed geodesic:
-  rulings conjugate to the tangent, near-tangent rulings replaced by interpolation,
-  trimmed at the odd neighbours and globally optimised.
+  rulings conjugate to the tangent; where they come near the tangent (near-asymptotic)
+  the panel ends and a new one starts after the hole (``gaps="cut"``, the paper's
+  interpolation is ``gaps="fill"``); trimmed at the odd neighbours and optimised.
 
 :func:`evaluate` measures what §4 and Figs. 12 and 16 look at: Gaussian curvature
 of each panel, deviation from Φ, and gaps / overlaps between neighbouring panels;
