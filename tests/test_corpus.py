@@ -158,13 +158,13 @@ def test_coarse_mesh_is_refined_in_one_plain_line(tmp_path, capsys):
     io = capsys.readouterr()
     assert code == 0, io.err
     lines = [ln for ln in io.out.splitlines() if ln.startswith("refined hypar")]
-    assert len(lines) == 1 and "Loop subdivision" in lines[0] and "boundary kept" in lines[0]
+    assert len(lines) == 1 and "subdivision onto the osculating jets" in lines[0]
     assert "UserWarning" not in io.err and "Traceback" not in io.err
     rep = json.loads((tmp_path / "o" / "report.json").read_text())
     r = rep["refinement"]
     assert r["rounds"] >= 1 and r["faces_after"] == r["faces_before"] * 4 ** r["rounds"]
     assert r["edges_per_width"] >= 3.0 - 1e-9
-    # Loop subdivision moves the surface; it is measured, and small against the 5 m shell
+    # lifting onto the jets moves the surface; it is measured, and small against the 5 m shell
     assert 0.0 < r["moved_max"] < 0.01 * 7071.0
 
 

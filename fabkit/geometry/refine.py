@@ -2,14 +2,25 @@
 
 Geodesic distances, level sets and strip frames on a mesh are accurate to about an
 edge length, so a strip should span several edges. A coarse export (an 8 × 8-quad
-Rhino hypar, a form-found shell of a few hundred faces) is refined here on the input
-surface by **Loop subdivision** (libigl's ``igl.loop``): the smooth surface the control
-mesh stands for, each round splitting every triangle into four. Loop subdivision
-rounds the boundary curve (its corners get cut by a quarter of an edge per round);
-to keep the designer's outline, boundary vertices take the positions of the
-midpoint subdivision of the input (``igl.upsample``, same connectivity): the boundary
-stays the input's boundary polyline. How far the refined mesh moved from the input is
-measured (vertex to input-mesh distance) and reported.
+Rhino hypar, a form-found shell of a few hundred faces) is refined here by splitting
+every triangle into four per round (``igl.upsample``: the new vertices are edge
+midpoints of the input faces) and lifting the new vertices onto the **osculating
+jets** of the input (Cazals & Pouget 2003, the default curvature estimator): a point
+at barycentric ``b`` of input face ``(i, j, k)`` goes to ``Σ b_m q_m``, where ``q_m``
+is its projection onto the osculating quadric at corner ``m`` (Phong tessellation,
+Boubekeur & Alexa 2008, with the jet's quadric in place of the tangent plane). The
+input vertices stay; the boundary vertices move along the surface, not across it.
+
+Why not Loop subdivision (what this module did first): the Loop limit surface of an
+*irregular* control mesh does not have the curvature of the surface the mesh samples
+(measured on Delaunay meshes of random points on a cylinder, sphere and paraboloid:
+binormal panels' K = −τ_g² off by 25-45 % in the median and up to 2-3× in the
+interior), and keeping the boundary on the input polyline while the interior moved
+left a kink one refined ring wide (|K| of binormal panels 25-50× the exact near the
+boundary of a refined sphere). The jets are second-order accurate on irregular meshes,
+so the lifted mesh keeps the design surface's curvature (see ``tests/test_trust_kg.py``).
+How far the refined mesh moved from the input is measured (vertex to input-mesh
+distance) and reported.
 """
 
 from __future__ import annotations
@@ -22,7 +33,7 @@ import numpy as np
 from fabkit.errors import GeometryError
 from fabkit.geometry.surface import Surface
 
-__all__ = ["Refinement", "refine_for_width"]
+__all__ = ["Refinement", "lift_onto_jets", "refine_for_width"]
 
 
 @dataclass(frozen=True)
@@ -32,7 +43,8 @@ class Refinement:
     Attributes
     ----------
     rounds : int
-        Loop subdivision rounds (0: the mesh was fine enough).
+        Subdivision rounds, each splitting every triangle into four (0: the mesh was
+        fine enough).
     faces_before, faces_after : int
     edge_before, edge_after : float
         Mean edge length before and after (model units).
@@ -60,10 +72,11 @@ class Refinement:
                     "strip width; no refinement needed")
         cap = " (stopped by the face limit)" if self.capped else ""
         return (f"refined {name} for the strip width: {self.faces_before} → "
-                f"{self.faces_after} faces by {self.rounds} round(s) of Loop subdivision"
-                f"{cap}, mean edge {self.edge_before:.3g} → {self.edge_after:.3g} {units} "
+                f"{self.faces_after} faces by {self.rounds} round(s) of subdivision onto "
+                f"the osculating jets{cap}, mean edge {self.edge_before:.3g} → "
+                f"{self.edge_after:.3g} {units} "
                 f"({self.edges_per_width:.1f} per width); the surface moved by at most "
-                f"{self.moved_max:.3g} {units}, boundary kept")
+                f"{self.moved_max:.3g} {units}, corners kept")
 
     def to_dict(self) -> dict[str, float | int | bool]:
         return {"rounds": self.rounds, "faces_before": self.faces_before,
@@ -72,17 +85,10 @@ class Refinement:
                 "edges_per_width": self.edges_per_width, "capped": self.capped}
 
 
-def _boundary_vertices(faces: np.ndarray, n: int) -> np.ndarray:
-    e = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
-    u, c = np.unique(e, axis=0, return_counts=True)
-    mask = np.zeros(n, bool)
-    mask[u[c == 1].ravel()] = True
-    return mask
-
-
 def refine_for_width(surface: Surface, width: float, *, edges_per_width: float = 3.0,
                      max_faces: int = 200_000) -> tuple[Surface, Refinement]:
-    """Loop-subdivide ``surface`` until ``width`` spans ``edges_per_width`` mean edges.
+    """Subdivide ``surface`` onto its osculating jets until ``width`` spans
+    ``edges_per_width`` mean edges (see the module notes).
 
     Parameters
     ----------
@@ -119,18 +125,58 @@ def refine_for_width(surface: Surface, width: float, *, edges_per_width: float =
     V = np.ascontiguousarray(surface.vertices, dtype=np.float64)
     F = np.ascontiguousarray(surface.faces, dtype=np.int64)
     try:
-        Vl, Fl = igl.loop(V, F, rounds)
         Vu, Fu = igl.upsample(V, F, rounds)
     except Exception as exc:  # libigl raises RuntimeError/ValueError on bad meshes
-        raise GeometryError(f"could not refine {surface.name} by Loop subdivision ({exc}); "
+        raise GeometryError(f"could not refine {surface.name} by subdivision ({exc}); "
                             "refine or remesh it in the modeller, or give a wider strip"
                             ) from None
-    Vl = np.array(Vl, dtype=np.float64)
-    if np.array_equal(np.asarray(Fl), np.asarray(Fu)):
-        b = _boundary_vertices(np.asarray(Fl), len(Vl))
-        Vl[b] = np.asarray(Vu)[b]
+    Vl = lift_onto_jets(surface, np.asarray(Vu, dtype=np.float64))
+    Fl = np.asarray(Fu)
     out = Surface(Vl, np.asarray(Fl), units=surface.units, name=surface.name)
     loc = surface.locate(out.vertices)
     moved = float(np.max(loc.distance)) if len(out.vertices) else 0.0
     h1 = float(out.mean_edge_length)
     return out, Refinement(rounds, n0, out.n_faces, h0, h1, moved, width / h1, capped)
+
+
+def lift_onto_jets(surface: Surface, points: np.ndarray) -> np.ndarray:
+    """Points on the faces of ``surface`` lifted onto its osculating jets.
+
+    A point at barycentric ``b`` of face ``(i, j, k)`` becomes ``Σ_m b_m q_m`` with
+    ``q_m = p − ((p − v_m)·n_m) n_m − ½ (x_mᵀ S_m x_m) n_m``: its projection onto the
+    tangent plane of corner ``m`` (``x_m`` the offset from ``v_m`` in that plane), lifted
+    by the corner's osculating quadric (jet normal ``n_m``, shape tensor ``S_m``).
+    Vertices of the mesh stay where they are; a point on an edge depends on that
+    edge's two corners only, so the lifted mesh has no cracks. The lift of each
+    quadric is capped at half the in-plane offset (a slope of 1/2), so a badly
+    conditioned jet (a corner with few neighbours) cannot throw a point away.
+
+    Parameters
+    ----------
+    surface : Surface
+    points : (p, 3) float
+        Points on the mesh (model units), e.g. the edge midpoints of an upsampled mesh.
+
+    Returns
+    -------
+    (p, 3) float64
+    """
+    p = np.asarray(points, dtype=np.float64)
+    loc = surface.locate(p)
+    cv = surface.curvature(estimator="jet")
+    corners = surface.faces[np.asarray(loc.faces)]                  # (p, 3)
+    w = np.asarray(loc.barycentric, dtype=np.float64)               # (p, 3)
+    q = np.asarray(loc.points, dtype=np.float64)
+    vm = surface.vertices[corners]                                  # (p, 3, 3)
+    nm = np.asarray(cv.normals)[corners]
+    sm = np.asarray(cv.tensor)[corners]                             # (p, 3, 3, 3)
+    d = q[:, None, :] - vm
+    h = np.einsum("pmi,pmi->pm", d, nm)
+    x = d - h[..., None] * nm
+    lift = -0.5 * np.einsum("pmi,pmij,pmj->pm", x, sm, x)
+    cap = 0.5 * np.linalg.norm(x, axis=2)
+    lift = np.clip(np.nan_to_num(lift), -cap, cap)
+    qm = q[:, None, :] - h[..., None] * nm + lift[..., None] * nm
+    out = np.einsum("pm,pmi->pi", w, qm)
+    good = np.all(np.isfinite(out), axis=1)
+    return np.where(good[:, None], out, q)
