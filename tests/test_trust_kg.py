@@ -4,6 +4,8 @@ points on the exact surface (``tests/_meshes.py``)."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from _meshes import cylinder, jittered, paraboloid, sphere
@@ -88,3 +90,67 @@ def test_refined_sphere_stays_on_the_sphere():
     # midpoint subdivision alone (the vertices on the input's chords) is a sagitta off
     mid = s0.locate(s.vertices).points
     assert np.abs(np.linalg.norm(np.asarray(mid), axis=1) - R).max() > 0.25 * sag
+
+
+# ---------------------------------------------------------------------- in-plane κ_g
+@pytest.mark.parametrize("n", [17, 33])
+def test_traced_geodesics_have_no_in_plane_curvature(n):
+    """κ_g of the centre line is the turning of the polyline in the developed faces,
+    zero for a straightest geodesic whatever the mesh. The 3D estimator before (the
+    smoothed polyline's c″ across the panel) measured max κ_g·R = 0.022 / 0.008 on the
+    sphere, 0.030 / 0.015 on the cylinder, 0.015 / 0.004 on the paraboloid (R = 1/2A),
+    n = 17 / 33."""
+    from fabkit.strips.mechanics import strip_mechanics
+    for case, R in (("sphere", 1000.0), ("cylinder", 500.0), ("paraboloid", 0.5 / A)):
+        fn, start, d, _ = CASES[case]
+        s = jittered(fn, n, seed=5)
+        c = _across(s, start, d)
+        kg = strip_mechanics(S.binormal(s, c, 3 * s.mean_edge_length)).geodesic_curvature
+        assert len(kg) == len(c)
+        assert np.abs(kg).max() * R < 1e-9  # measured ≤ 4e-13 (round-off)
+
+
+def test_latitude_circle_kg_converges_at_every_sample():
+    """A circle of latitude θ located on jittered spheres: κ_g = cot θ / R at every
+    sample, ends included, within 2 % (measured ≤ 0.8 %, 0.7 %, 0.3 % at n = 17, 25,
+    49; the 3D estimator before: 3.6 %, 1.6 %, 0.4 %)."""
+    from fabkit.geometry.curves import SurfaceCurve
+    from fabkit.strips.mechanics import strip_mechanics
+    R, th = 1000.0, math.radians(30.0)
+    ph = np.linspace(-1.2, 1.2, 120)
+    p = R * np.stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph),
+                      np.full_like(ph, np.cos(th))], 1)
+    T = np.stack([-np.sin(ph), np.cos(ph), 0 * ph], 1)
+    for n in (17, 25, 49):
+        s = jittered(sphere(R, 0.9), n, seed=2)
+        loc = s.locate(p)
+        c = SurfaceCurve(np.asarray(loc.points), loc.faces, loc.barycentric, T, p / R)
+        kg = strip_mechanics(S.binormal(s, c, 100.0)).geodesic_curvature
+        assert np.abs(kg * R * math.tan(th) - 1).max() < 0.02
+
+
+def test_wide_panel_on_a_great_circle_passes_in_plane_bending():
+    """A 400 mm plywood panel (4 mm) along a great circle of a jittered sphere is not
+    bent in its plane (a geodesic): the verdict used to fail it on estimator noise
+    (κ_g 2.2e-5 /mm → E κ_g d/2 = 44 N/mm², utilisation 1.11 of 40 N/mm²)."""
+    from fabkit.strips.mechanics import check_panel
+    fn, start, d, _ = CASES["sphere"]
+    s = jittered(fn, 17, seed=5)
+    chk = check_panel(S.binormal(s, _across(s, start, d), 400.0), "plywood", thickness=4.0)
+    assert chk.utilisation["in_plane"] < 1e-6
+    assert "in_plane" not in chk.failed and "combined" not in chk.failed
+    # the same panel along a latitude circle (κ_g = cot θ / R) is refused: the estimate
+    # does not hide real in-plane curvature
+    from fabkit.geometry.curves import SurfaceCurve
+    R, th = 1000.0, math.radians(30.0)
+    ph = np.linspace(-1.2, 1.2, 120)
+    p = R * np.stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph),
+                      np.full_like(ph, np.cos(th))], 1)
+    loc = s.locate(p)
+    T = np.stack([-np.sin(ph), np.cos(ph), 0 * ph], 1)
+    lat = check_panel(S.binormal(s, SurfaceCurve(np.asarray(loc.points), loc.faces,
+                                                 loc.barycentric, T, p / R), 400.0),
+                      "plywood", thickness=4.0)
+    # E κ_g d/2 = 10000 · cot 30°/1000 · 200 = 3464 N/mm² ≫ 40
+    assert lat.geodesic_curvature == pytest.approx(1 / math.tan(th) / R, rel=0.05)
+    assert "in_plane" in lat.failed

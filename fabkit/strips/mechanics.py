@@ -420,23 +420,36 @@ def strip_mechanics(strip: Any) -> StripMechanics:
 
 def _geodesic_curvature(strip: Any, c: NDArray[np.float64],
                         across: NDArray[np.float64]) -> NDArray[np.float64]:
-    """|κ_g| of the centre polyline ``c`` (k, 3) in the plane of its rulings ``across``.
+    """|κ_g| of the centre polyline ``c`` (k, 3), averaged over the panel's length scale.
 
-    The centre line is smoothed by local-quadratic regression in arc length
-    (:func:`fabkit.strips.smoothing.local_quadratic`) with a kernel of 1.5 mean mesh
-    edges (the strip's surface; else 2 median sample spacings): a polyline traced on a
-    mesh turns at every edge, and its raw turning angles are noise of the order of the
-    mesh's own curvature. ``κ_g = |c″ · b| / |c′|²`` with ``b`` the unit ruling direction
-    made orthogonal to the tangent; within a kernel width of the ends (one-sided fits)
-    the nearest interior value.
+    On the panel's design surface (``strip.surface``) this is the discrete geodesic
+    curvature of Polthier & Schmies (1998): the signed turning angle ``ψ_i`` of the
+    polyline at each sample *in the developed face strip* — the segment after the
+    sample is unfolded into the plane of the face before it (the rotation taking the
+    one face normal to the other, about their common edge) — which is zero at every
+    edge crossing of a straightest geodesic by construction, and converges to the
+    smooth κ_g for a curve sampled on the surface. The turning density is then
+    averaged with a Gaussian kernel of standard deviation ``h`` =
+    max(1.5 mean mesh edges, half the panel width): ``κ_g(s) = Σ w ψ / Σ w ℓ`` (``ℓ``
+    the Voronoi lengths), the mean geodesic curvature over a piece of the strip as long
+    as it is wide — what bends the panel about its strong axis; wiggles of the centre
+    line shorter than that (an edge-scale zigzag of a located curve) are not.
+
+    Without a surface, the centre line is smoothed by local-quadratic regression
+    (:func:`fabkit.strips.smoothing.local_quadratic`, 2 median spacings) and
+    ``κ_g = |c″ · b| / |c′|²`` with ``b`` the ruling direction made orthogonal to the
+    tangent (within a kernel of the ends, the nearest interior value).
     """
-    from fabkit.strips.smoothing import local_quadratic
     seg = np.linalg.norm(np.diff(c, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(seg)])
     surf = getattr(strip, "surface", None)
     edge = float(getattr(surf, "mean_edge_length", 0.0) or 0.0)
-    h = 1.5 * edge if edge > 0 else 2.0 * float(np.median(seg))
-    h = max(h, 0.5 * float(np.median(seg)))
+    width = float(np.median(np.linalg.norm(across, axis=1))) if len(across) else 0.0
+    if surf is not None and edge > 0 and hasattr(surf, "locate") and len(c) >= 3:
+        h = max(1.5 * edge, 0.5 * width, 0.5 * float(np.median(seg)))
+        return _developed_turning(surf, c, across, s, h)
+    from fabkit.strips.smoothing import local_quadratic
+    h = max(2.0 * float(np.median(seg)), 1e-300)
     _, d1, d2 = local_quadratic(s, c, h)
     speed = np.linalg.norm(d1, axis=1)
     t = d1 / np.where(speed > 0, speed, 1.0)[:, None]
@@ -455,6 +468,50 @@ def _geodesic_curvature(strip: Any, c: NDArray[np.float64],
     elif kg.size:
         kg = np.full_like(kg, float(np.median(kg)))
     return kg
+
+
+def _developed_turning(surf: Any, c: NDArray[np.float64], across: NDArray[np.float64],
+                       s: NDArray[np.float64], h: float) -> NDArray[np.float64]:
+    """Kernel-averaged |Σ w ψ| / Σ w ℓ of the polyline ``c`` developed along its faces.
+
+    Each segment runs in the face its midpoint lies on; at a sample the segment after it
+    is unfolded into the plane of the face before it by the rotation taking the one face
+    normal to the other (for two faces with a common edge this is the unfolding about
+    that edge, exact; a traced straightest geodesic turns by 0). A located curve whose
+    samples are not at edge crossings turns between the planes of its segments' faces
+    (within 1 % of cot θ / R for a latitude circle of a jittered sphere). This is not
+    :func:`fabkit.geometry.curve_ops.turning_angles`, which takes the curve's own face
+    per sample and, for such curves, falls back to the smooth tangent plane (measured
+    0.3× the latitude circle's κ_g).
+    """
+    seg = c[1:] - c[:-1]
+    ln = np.linalg.norm(seg, axis=1)
+    e = seg / np.where(ln > 0, ln, 1.0)[:, None]
+    fn = np.asarray(surf.face_normals)[np.asarray(surf.locate(0.5 * (c[1:] + c[:-1])).faces)]
+    # the panel's side of the surface (rulings are T × N: N = across × T)
+    up = np.cross(across[:-1], e)
+    fn = np.where((np.einsum("ij,ij->i", fn, up) < 0)[:, None], -fn, fn)
+    na, nb = fn[:-1], fn[1:]                     # faces before and after each inner sample
+    ea, eb = e[:-1], e[1:]
+    # unfold e_b into the plane of face a: the rotation taking n_b to n_a (Rodrigues)
+    axis = np.cross(nb, na)
+    sin = np.linalg.norm(axis, axis=1)
+    cos = np.clip(np.einsum("ij,ij->i", nb, na), -1.0, 1.0)
+    k = axis / np.where(sin > 0, sin, 1.0)[:, None]
+    eb_a = (eb * cos[:, None] + np.cross(k, eb) * sin[:, None]
+            + k * (np.einsum("ij,ij->i", k, eb) * (1.0 - cos))[:, None])
+    eb_a -= np.einsum("ij,ij->i", eb_a, na)[:, None] * na   # in the plane of face a
+    ea_a = ea - np.einsum("ij,ij->i", ea, na)[:, None] * na
+    psi = np.arctan2(np.einsum("ij,ij->i", na, np.cross(ea_a, eb_a)),
+                     np.einsum("ij,ij->i", ea_a, eb_a))
+    turn = np.concatenate([[0.0], psi, [0.0]])                  # (k,): none at the ends
+    # the half segments beyond the first and last inner samples carry no turning
+    # (counting them would bias the ends low)
+    vor = np.concatenate([[0.0], 0.5 * (ln[:-1] + ln[1:]), [0.0]])
+    w = np.exp(-0.5 * ((s[None, :] - s[:, None]) / h) ** 2)     # (k, k)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        kg = np.abs(w @ turn) / (w @ vor)
+    return np.nan_to_num(kg)
 
 
 def _ruled_panel(c: NDArray[np.float64], left: NDArray[np.float64],
