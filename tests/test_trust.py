@@ -120,7 +120,8 @@ def test_circle_of_latitude_has_geodesic_curvature_cot_theta_over_r():
     st = S.binormal(s, c, 100.0)
     m = strip_mechanics(st)
     kg = 1 / math.tan(th) / R
-    # measured median 1.6 % off, ends 7 % (one-sided fits)
+    # measured: every sample within 0.7 % (κ_g from the turning in the developed faces;
+    # the smoothed-polyline estimate before: median 1.6 %, ends 7 %)
     assert np.median(m.geodesic_curvature) == pytest.approx(kg, rel=0.05)
     assert np.abs(m.geodesic_curvature / kg - 1).max() < 0.15
     # a traced geodesic through the same point is (nearly) straight in its plane

@@ -3,8 +3,8 @@
 Geodesic distances, level sets and strip frames on a mesh are accurate to about an
 edge length, so a strip should span several edges. A coarse export (an 8 × 8-quad
 Rhino hypar, a form-found shell of a few hundred faces) is refined here by splitting
-every triangle into four per round (``igl.upsample``: the new vertices are edge
-midpoints of the input faces) and lifting the new vertices onto the **osculating
+every triangle into four per round (``trimesh.remesh.subdivide``: the new vertices
+are edge midpoints of the input faces) and lifting the new vertices onto the **osculating
 jets** of the input (Cazals & Pouget 2003, the default curvature estimator): a point
 at barycentric ``b`` of input face ``(i, j, k)`` goes to ``Σ b_m q_m``, where ``q_m``
 is its projection onto the osculating quadric at corner ``m`` (Phong tessellation,
@@ -109,7 +109,7 @@ def refine_for_width(surface: Surface, width: float, *, edges_per_width: float =
     Raises
     ------
     GeometryError
-        libigl could not subdivide the mesh (it says why).
+        the mesh could not be subdivided (the message says why).
     """
     h0 = float(surface.mean_edge_length)
     n0 = surface.n_faces
@@ -121,12 +121,14 @@ def refine_for_width(surface: Surface, width: float, *, edges_per_width: float =
         capped = True
     if rounds == 0:
         return surface, Refinement(0, n0, n0, h0, h0, 0.0, width / h0, capped)
-    import igl
+    from trimesh.remesh import subdivide
     V = np.ascontiguousarray(surface.vertices, dtype=np.float64)
     F = np.ascontiguousarray(surface.faces, dtype=np.int64)
     try:
-        Vu, Fu = igl.upsample(V, F, rounds)
-    except Exception as exc:  # libigl raises RuntimeError/ValueError on bad meshes
+        Vu, Fu = V, F
+        for _ in range(rounds):
+            Vu, Fu = subdivide(Vu, Fu)
+    except Exception as exc:  # a mesh trimesh cannot split
         raise GeometryError(f"could not refine {surface.name} by subdivision ({exc}); "
                             "refine or remesh it in the modeller, or give a wider strip"
                             ) from None

@@ -71,10 +71,11 @@ def smooth_frame(surface: Surface, curve: SurfaceCurve, bandwidth: float | None 
     seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(seg)])
     y = np.concatenate([n, T0], axis=1)
-    # a normal fitted at the boundary rests on half a neighbourhood (and on a
-    # Loop-subdivided mesh on the boundary-curve rule): samples in faces that touch the
-    # boundary count 1/20, so the frame there follows the interior (the roof: |K| at
-    # the last rulings of short panels 20-100× the interior's)
+    # a normal fitted at the boundary rests on half a neighbourhood: samples in faces
+    # that touch the boundary count 1/20, so the frame there follows the interior (the
+    # roof, then refined by Loop subdivision: |K| at the last rulings of short panels
+    # 20-100× the interior's; the boundary kink of that refinement is gone, see
+    # fabkit.geometry.refine)
     near = np.asarray(surface.is_boundary_vertex)[surface.faces[np.asarray(curve.faces)]]\
         .any(axis=1)
     trust = np.where(near & ~near.all(), 0.05, 1.0)

@@ -508,9 +508,11 @@ def _developed_turning(surf: Any, c: NDArray[np.float64], across: NDArray[np.flo
     # the half segments beyond the first and last inner samples carry no turning
     # (counting them would bias the ends low)
     vor = np.concatenate([[0.0], 0.5 * (ln[:-1] + ln[1:]), [0.0]])
-    w = np.exp(-0.5 * ((s[None, :] - s[:, None]) / h) ** 2)     # (k, k)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        kg = np.abs(w @ turn) / (w @ vor)
+    kg = np.empty(len(s))
+    for i in range(0, len(s), 512):  # rows in blocks: (512, k) kernels, bounded memory
+        w = np.exp(-0.5 * ((s[None, :] - s[i:i + 512, None]) / h) ** 2)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            kg[i:i + 512] = np.abs(w @ turn) / (w @ vor)
     return np.nan_to_num(kg)
 
 
