@@ -9,16 +9,19 @@ jets** of the input (Cazals & Pouget 2003, the default curvature estimator): a p
 at barycentric ``b`` of input face ``(i, j, k)`` goes to ``Σ b_m q_m``, where ``q_m``
 is its projection onto the osculating quadric at corner ``m`` (Phong tessellation,
 Boubekeur & Alexa 2008, with the jet's quadric in place of the tangent plane). The
-input vertices stay; the boundary vertices move along the surface, not across it.
+input vertices stay; new boundary vertices are lifted like the others (onto the
+surface, off the chords of the input's boundary polyline: its corners are kept).
 
 Why not Loop subdivision (what this module did first): the Loop limit surface of an
 *irregular* control mesh does not have the curvature of the surface the mesh samples
-(measured on Delaunay meshes of random points on a cylinder, sphere and paraboloid:
-binormal panels' K = −τ_g² off by 25-45 % in the median and up to 2-3× in the
-interior), and keeping the boundary on the input polyline while the interior moved
-left a kink one refined ring wide (|K| of binormal panels 25-50× the exact near the
-boundary of a refined sphere). The jets are second-order accurate on irregular meshes,
-so the lifted mesh keeps the design surface's curvature (see ``tests/test_trust_kg.py``).
+(measured on Delaunay meshes of random points on a cylinder, sphere and paraboloid,
+refined 2× and 4×: binormal panels' K = −τ_g² off by 7-44 % of the panel's |K|max in
+the median and by 0.3-2.8× at the worst interior ruling), and keeping the boundary on
+the input polyline while the interior moved left a kink one refined ring wide (|K|
+25-29× the scale near the boundary of a refined sphere). The jets are second-order
+accurate on irregular meshes, so the lifted mesh keeps the design surface's curvature
+(worst ruling within 8 % on the same meshes, ``tests/test_trust_kg.py``).
+
 How far the refined mesh moved from the input is measured (vertex to input-mesh
 distance) and reported.
 """
