@@ -154,3 +154,36 @@ def test_wide_panel_on_a_great_circle_passes_in_plane_bending():
     # E κ_g d/2 = 10000 · cot 30°/1000 · 200 = 3464 N/mm² ≫ 40
     assert lat.geodesic_curvature == pytest.approx(1 / math.tan(th) / R, rel=0.05)
     assert "in_plane" in lat.failed
+
+
+def test_binormal_twist_on_the_refined_rhino_hypar():
+    """The Rhino hypar of the corpus (8 × 8 quads, vertices exactly on
+    z = 3 − 0.6x − 0.6y + 0.24xy) refined for 0.9 m strips, as ``panels`` does: binormal
+    panels across it against the exact −τ_g². Worst ruling per panel, relative to its
+    |K|max: measured 4.7 % and 6.0 % through the centre, 10-16 % for the panels that
+    pass near the corners; Loop subdivision (before) 49-59 %: it flattened the saddle."""
+    from pathlib import Path
+
+    import trimesh
+
+    from fabkit.geometry.surface import Surface
+    m = trimesh.load(Path(__file__).parent / "data/meshes/hypar.obj", process=False)
+    s0 = Surface(np.asarray(m.vertices), np.asarray(m.faces), units="m", name="hypar")
+    s, ref = refine_for_width(s0, 0.9)
+    assert ref.rounds == 2
+    H = np.array([[0, 0.24, 0], [0.24, 0, 0], [0, 0, 0.0]])
+    worst = []
+    for a in (0.8, 2.5, 4.2):
+        start = [a, 5 - a, 3 - 0.6 * 5 + 0.24 * a * (5 - a)]
+        for d in ([1.0, 0.35, 0.0], [0.3, 1.0, 0.0]):
+            c = _across(s, start, d)
+            p, t = np.asarray(c.points), np.asarray(c.tangents)
+            g = np.stack([-0.6 + 0.24 * p[:, 1], -0.6 + 0.24 * p[:, 0], -np.ones(len(p))], 1)
+            n = g / np.linalg.norm(g, axis=1)[:, None]
+            t = t - np.einsum("ij,ij->i", t, n)[:, None] * n
+            t /= np.linalg.norm(t, axis=1)[:, None]
+            tau = np.einsum("ij,jk,ik->i", t, H, np.cross(t, n)) / np.linalg.norm(g, axis=1)
+            K = S.binormal(s, c, 0.9).gaussian_curvature()
+            worst.append(float(np.abs(K + tau ** 2).max() / (tau ** 2).max()))
+    assert max(worst[2:4]) < 0.10  # the two through the centre (a = 2.5)
+    assert max(worst) < 0.25
