@@ -10,6 +10,7 @@ import contextlib
 import errno
 import fcntl
 import hashlib
+import json
 import os
 import secrets
 import shutil
@@ -24,7 +25,7 @@ from fabkit._util.supervise import notify
 from fabkit.errors import ExportError
 
 __all__ = ["InterruptedAfterCommit", "OutputDir", "atomic_write", "recover_folder",
-           "set_lock_wait", "sha256_file"]
+           "set_lock_wait", "sha256_file", "write_json"]
 
 
 def _check_parent(path: Path) -> None:
@@ -70,6 +71,15 @@ def atomic_write(path: str | os.PathLike[str], mode: str = "w", **kw: Any) -> It
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+
+
+def write_json(path: str | os.PathLike[str], data: Any) -> Path:
+    """``data`` as JSON (keys sorted, no NaN) written atomically to ``path``; returns it."""
+    p = Path(path)
+    text = json.dumps(data, sort_keys=True, allow_nan=False)
+    with atomic_write(p, "w", encoding="utf-8") as f:
+        f.write(text)
+    return p
 
 
 @contextlib.contextmanager

@@ -74,7 +74,7 @@ from scipy.spatial import cKDTree
 
 from fabkit._util.arrays import check_positive
 from fabkit._util.arrays import frozen as _ro
-from fabkit._util.fileio import atomic_write
+from fabkit._util.fileio import write_json
 from fabkit._util.jsonable import to_jsonable as _jsonable
 from fabkit.errors import InvalidInput
 from fabkit.geometry.curves import SurfaceCurve
@@ -251,11 +251,7 @@ class Segmentation:
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write the segmentation as JSON (atomically); returns the path."""
-        p = Path(path)
-        text = json.dumps(self.to_dict(), sort_keys=True, allow_nan=False)
-        with atomic_write(p, "w", encoding="utf-8") as f:
-            f.write(text)
-        return p
+        return write_json(path, self.to_dict())
 
     @classmethod
     def load(cls, path: str | os.PathLike[str], surface: Surface) -> Segmentation:

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 
 from fabkit._util.arrays import check_indices
 from fabkit._util.arrays import frozen as _ro
-from fabkit._util.fileio import atomic_write
+from fabkit._util.fileio import write_json
 from fabkit._util.jsonable import to_jsonable as _jsonable
 from fabkit.errors import InvalidInput
 from fabkit.geometry.curves import SurfaceCurve
@@ -102,11 +102,7 @@ class Pattern:
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write the pattern as JSON (atomically); returns the path."""
-        p = Path(path)
-        text = json.dumps(self.to_dict(), sort_keys=True, allow_nan=False)
-        with atomic_write(p, "w", encoding="utf-8") as f:
-            f.write(text)
-        return p
+        return write_json(path, self.to_dict())
 
     @classmethod
     def load(cls, path: str | os.PathLike[str], surface: Surface | None = None) -> Pattern:
