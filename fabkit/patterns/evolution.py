@@ -20,7 +20,7 @@ from fabkit.geometry.surface import Surface
 from fabkit.patterns.curves import as_surface_curve, default_source
 from fabkit.patterns.fitting import _fit_curve, _Fitter
 from fabkit.patterns.metrics import breakpoint_paths, pattern_metrics
-from fabkit.patterns.value import Pattern, _fingerprint
+from fabkit.patterns.value import Pattern, _fingerprint, check_tolerance, check_width
 
 __all__ = ["evolve"]
 
@@ -157,16 +157,8 @@ def evolve(surface: Surface, *, width: float, tolerance: float = 0.07,
         width ≤ 0 or larger than the surface, tolerance outside (0, 1), a source off
         the surface.
     """
-    if not isinstance(surface, Surface):
-        raise InvalidInput(f"surface must be a fabkit Surface, got {type(surface).__name__}")
-    w = check_positive(width, "width", surface.units)
-    if w >= surface.diagonal:
-        raise InvalidInput(f"width must be smaller than the surface (bounding-box diagonal "
-                           f"{surface.diagonal:.6g} {surface.units}), got {width!r}")
-    tau = check_positive(tolerance, "tolerance")
-    if tau >= 1.0:
-        raise InvalidInput(f"tolerance is relative to the width and must be in (0, 1), got "
-                           f"{tolerance!r} (0.07 = ±7%)")
+    w = check_width(surface, width)
+    tau = check_tolerance(tolerance)
     if sides not in ("both", "left", "right"):
         raise InvalidInput(f"sides must be 'both', 'left' or 'right', got {sides!r}")
     h = surface.mean_edge_length

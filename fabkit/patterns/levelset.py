@@ -71,7 +71,7 @@ from fabkit.geometry.distance import DistanceSolver, isolines
 from fabkit.geometry.surface import Surface
 from fabkit.patterns.curves import as_surface_curve, default_source
 from fabkit.patterns.metrics import pattern_metrics
-from fabkit.patterns.value import Pattern, _fingerprint
+from fabkit.patterns.value import Pattern, _fingerprint, check_width
 
 __all__ = [
     "DEFAULT_LAMBDA",
@@ -445,9 +445,7 @@ def optimize_level_set(surface: Surface, phi0: ArrayLike, width: float, *,
     SolverError
         The linear solve fails (a singular system even with damping).
     """
-    if not isinstance(surface, Surface):
-        raise InvalidInput(f"surface must be a fabkit Surface, got {type(surface).__name__}")
-    w = check_positive(width, "width", surface.units)
+    w = check_width(surface, width, fits=False)
     wt = _weights(lam, nu, w)
     p0 = _check_phi(surface, phi0, "phi0")
     if int(max_iterations) < 0:
@@ -675,12 +673,7 @@ def level_set(surface: Surface, *, width: float, tolerance: float = 0.07,
     InvalidInput
         Bad width, weights < 0, a source off the surface, ``phi0`` of the wrong length.
     """
-    if not isinstance(surface, Surface):
-        raise InvalidInput(f"surface must be a fabkit Surface, got {type(surface).__name__}")
-    w = check_positive(width, "width", surface.units)
-    if w >= surface.diagonal:
-        raise InvalidInput(f"width must be smaller than the surface (bounding-box diagonal "
-                           f"{surface.diagonal:.6g} {surface.units}), got {width!r}")
+    w = check_width(surface, width)
     tau = check_positive(tolerance, "tolerance")
     _weights(lam, nu, w)
     p0 = initial_field(surface, w, source) if phi0 is None else _check_phi(surface, phi0,

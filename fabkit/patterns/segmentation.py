@@ -84,7 +84,7 @@ from fabkit.patterns.evolution import evolve
 from fabkit.patterns.metrics import _coverage
 from fabkit.patterns.patch_patterns import _make_pattern, coverage_within
 from fabkit.patterns.patches import Patch, _components, _seams, boundary_polylines, sub_surface
-from fabkit.patterns.value import Pattern, _fingerprint
+from fabkit.patterns.value import Pattern, _fingerprint, check_tolerance, check_width
 
 __all__ = ["FORMAT", "Patch", "Segmentation", "boundary_polylines", "coverage_within",
            "segment", "sub_surface"]
@@ -379,13 +379,8 @@ def segment(surface: Surface, *, width: float, tolerance: float = 0.07,
         Bad width / tolerance / method / max_patches / reach, labels of the wrong
         length or with an empty patch, a width too large for the whole surface.
     """
-    if not isinstance(surface, Surface):
-        raise InvalidInput(f"surface must be a fabkit Surface, got {type(surface).__name__}")
-    w = check_positive(width, "width", surface.units)
-    tau = check_positive(tolerance, "tolerance")
-    if tau >= 1.0:
-        raise InvalidInput(f"tolerance is relative to the width and must be in (0, 1), got "
-                           f"{tolerance!r} (0.07 = ±7%)")
+    w = check_width(surface, width, fits=False)
+    tau = check_tolerance(tolerance)
     if method not in METHODS:
         raise InvalidInput(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     if isinstance(max_patches, bool) or int(max_patches) < 1:

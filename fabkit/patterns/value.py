@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from fabkit._util.arrays import check_indices
+from fabkit._util.arrays import check_indices, check_positive
 from fabkit._util.arrays import frozen as _ro
 from fabkit._util.fileio import write_json
 from fabkit._util.jsonable import to_jsonable as _jsonable
@@ -26,6 +26,27 @@ __all__ = ["Pattern"]
 
 FORMAT = "fabkit.pattern/1"
 # ============================================================================ the value
+
+
+def check_width(surface: Any, width: Any, *, fits: bool = True) -> float:
+    """The pattern methods' common arguments: ``surface`` a fabkit Surface, ``width`` > 0
+    in its units and, with ``fits``, smaller than its bounding-box diagonal."""
+    if not isinstance(surface, Surface):
+        raise InvalidInput(f"surface must be a fabkit Surface, got {type(surface).__name__}")
+    w = check_positive(width, "width", surface.units)
+    if fits and w >= surface.diagonal:
+        raise InvalidInput(f"width must be smaller than the surface (bounding-box diagonal "
+                           f"{surface.diagonal:.6g} {surface.units}), got {width!r}")
+    return w
+
+
+def check_tolerance(tolerance: Any) -> float:
+    """A width tolerance, relative to the width: in (0, 1)."""
+    tau = check_positive(tolerance, "tolerance")
+    if tau >= 1.0:
+        raise InvalidInput(f"tolerance is relative to the width and must be in (0, 1), got "
+                           f"{tolerance!r} (0.07 = ±7%)")
+    return tau
 
 
 def _fingerprint(surface: Surface) -> str:
