@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from fabkit.errors import InvalidInput
-from fabkit.origami.loops import LoopConstraints, _newton
+from fabkit.origami.loops import RANK_MARGINAL_DECADES, LoopConstraints, _newton
 from fabkit.origami.positions import FacetTree
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -33,7 +33,8 @@ class FoldPath:
     closure : (s,) float64
         Largest loop-closure residual at every step.
     rank : (s,) int64
-        Rank of the closure Jacobian at every step.
+        Rank of the closure Jacobian at every step (cut at the widest gap of its
+        singular values, :func:`fabkit.origami.loops.rank_at_gap`).
     variables : (k,) int64
         The hinge edges (free fold angles).
     stop : str
@@ -42,6 +43,10 @@ class FoldPath:
         The stop reason in words (which crease, which facets, ...).
     stop_ids : tuple of int
         Edges or facets the stop names.
+    rank_margin : (s,) float64 or None
+        Decades by which the gap the rank was cut at beats the next widest (``inf``: no
+        other cut); the steps in :attr:`marginal_ranks` are below
+        :data:`fabkit.origami.loops.RANK_MARGINAL_DECADES`.
     """
 
     mesh: CreaseMesh
@@ -53,6 +58,14 @@ class FoldPath:
     stop: str
     message: str
     stop_ids: tuple[int, ...] = ()
+    rank_margin: NDArray[np.float64] | None = None
+
+    @property
+    def marginal_ranks(self) -> NDArray[np.int64]:
+        """Steps whose rank decision is marginal (a round-off-size change could move it)."""
+        if self.rank_margin is None:
+            return np.zeros(0, dtype=np.int64)
+        return np.nonzero(self.rank_margin < RANK_MARGINAL_DECADES)[0].astype(np.int64)
 
     @property
     def n_steps(self) -> int:

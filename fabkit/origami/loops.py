@@ -22,7 +22,14 @@ if TYPE_CHECKING:  # pragma: no cover
     from fabkit.origami.crease import CreaseMesh
 
 
-_RANK_RTOL = 1e-8      # singular values below this fraction of the largest count as zero
+#: Singular values above this fraction of the largest always count (a crease folded by
+#: 1e-5 rad already gives a vertex's third row more than that); below it the rank is cut
+#: at the widest gap of the spectrum down to the round-off floor ``eps · max(r, k)``.
+_RANK_BAND_TOP = 1e-5
+
+#: A rank decision whose widest gap beats the runner-up by less than this many decades
+#: is marginal (round-off or the noise of an earlier solve could move it).
+RANK_MARGINAL_DECADES = 1.0
 
 
 def _vee_skew(M: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -232,6 +239,50 @@ def _one_thread() -> Any:
     return threadpool_limits(1)
 
 
+def rank_at_gap(s: ArrayLike, shape: tuple[int, int]) -> tuple[int, float]:
+    """Numerical rank of a matrix from its singular values, cut at the widest gap.
+
+    A fixed relative threshold flips the rank whenever a singular value sits next to it
+    (at a singular state of a crease pattern a cluster of values from the noise of the
+    solve that led there straddles any fixed threshold). Here the cut is placed where
+    the spectrum drops most, measured in decades and clipped to the band
+    ``[eps · max(r, k), _RANK_BAND_TOP]`` of the largest value: values above the band
+    always count, values below its floor never do.
+
+    Parameters
+    ----------
+    s : (p,) float
+        Singular values, descending (``p = min(r, k)``).
+    shape : (int, int)
+        ``(r, k)`` of the matrix (sets the round-off floor).
+
+    Returns
+    -------
+    rank : int
+    margin : float
+        Decades by which the chosen gap is wider than the next widest one (``inf`` when
+        no other cut is possible); below :data:`RANK_MARGINAL_DECADES` the decision is
+        marginal.
+    """
+    sv = np.asarray(s, dtype=np.float64)
+    if sv.size == 0 or not sv[0] > 0:
+        return 0, np.inf
+    t = sv / sv[0]
+    floor = np.finfo(np.float64).eps * max(shape)
+    hi = max(_RANK_BAND_TOP, floor)
+    upper = np.minimum(t, hi)                          # cut c keeps t[:c]; t[c-1] above
+    lower = np.maximum(np.r_[t[1:], 0.0], floor)       # ... and t[c] below
+    with np.errstate(divide="ignore"):
+        gaps = np.where(upper > lower, np.log10(upper) - np.log10(lower), -np.inf)
+    best = int(np.argmax(gaps))                        # first of equal gaps: lower rank
+    if not np.isfinite(gaps[best]):                    # everything above the band
+        return int(sv.size), np.inf
+    rest = np.delete(gaps, best)
+    margin = float(gaps[best] - rest.max()) if rest.size and np.isfinite(rest.max()) \
+        else np.inf
+    return best + 1, margin
+
+
 def _svd(J: NDArray[np.float64]) -> tuple[int, NDArray[np.float64], NDArray[np.float64],
                                           NDArray[np.float64]]:
     """Rank, null-space basis (k, d), left null basis (r, l) and singular values of ``J``."""
@@ -239,17 +290,19 @@ def _svd(J: NDArray[np.float64]) -> tuple[int, NDArray[np.float64], NDArray[np.f
 
 
 def _svd_full(J: NDArray[np.float64]) -> tuple[int, NDArray[np.float64], NDArray[np.float64],
-                                               NDArray[np.float64], tuple[Any, Any, Any]]:
-    """:func:`_svd` plus the truncated factors ``(U_r, s_r, V_r)`` of the pseudo-inverse."""
+                                               NDArray[np.float64], tuple[Any, Any, Any],
+                                               float]:
+    """:func:`_svd` plus the truncated factors ``(U_r, s_r, V_r)`` of the pseudo-inverse
+    and the margin of the rank decision (decades, :func:`rank_at_gap`)."""
     r, k = J.shape
     if r == 0:
         return 0, np.eye(k), np.zeros((0, 0)), np.zeros(0), (np.zeros((0, 0)), np.zeros(0),
-                                                             np.zeros((k, 0)))
+                                                             np.zeros((k, 0))), np.inf
     with _one_thread():
         U, s, Vt = sla.svd(J, full_matrices=True, lapack_driver="gesdd")
-    top = float(s[0]) if s.size else 0.0
-    rank = int((s > _RANK_RTOL * max(top, 1e-300)).sum()) if top > 0 else 0
-    return rank, Vt[rank:].T, U[:, rank:], s, (U[:, :rank], s[:rank], Vt[:rank].T)
+    rank, margin = rank_at_gap(s, (r, k))
+    return (rank, Vt[rank:].T, U[:, rank:], s, (U[:, :rank], s[:rank], Vt[:rank].T),
+            margin)
 
 
 def _newton(cons: LoopConstraints, dv: NDArray[np.float64], tol: float, max_iter: int,

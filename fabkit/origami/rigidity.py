@@ -9,13 +9,12 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.linalg as sla
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import least_squares
 
 from fabkit._util.caching import readonly
 from fabkit.errors import InvalidInput
-from fabkit.origami.loops import _RANK_RTOL, LoopConstraints, _newton, _one_thread, _svd
+from fabkit.origami.loops import LoopConstraints, _newton, _one_thread, _svd_full
 
 if TYPE_CHECKING:  # pragma: no cover
     from fabkit.origami.crease import CreaseMesh
@@ -74,17 +73,21 @@ def _second_order_flex(cons: LoopConstraints, signs: NDArray[np.float64],
                        prefer: NDArray[np.float64] | None, starts: int, seed: int,
                        at: NDArray[np.float64] | None = None
                        ) -> tuple[int, int, list[tuple[float, NDArray[np.float64]]],
-                                  NDArray[np.float64]]:
-    """Search a unit first-order flex ``ω = N z`` with ``U⊥ᵀ q(ω) = 0`` and sign(ω) = signs."""
+                                  tuple[NDArray[np.float64], ...]]:
+    """Search a unit first-order flex ``ω = N z`` with ``U⊥ᵀ q(ω) = 0`` and sign(ω) = signs.
+
+    Returns the null-space dimension, the rank, the candidates ``(residual, ω)`` (best
+    first) and the truncated SVD ``(U_r, s_r, V_r)`` of the Jacobian (its pseudo-inverse).
+    """
     x0 = np.zeros(len(cons.variables)) if at is None else at
     _, Jf = cons.evaluate(x0)
     assert Jf is not None
-    rank, N, _, _ = _svd(Jf)
-    Jv = Jf[:cons.n_vertex_rows]
-    _, _, Ul, _ = _svd(Jv)
+    rank, N, Ufl, _, pinv, _ = _svd_full(Jf)
+    # left null space of the vertex rows (all rows unless there are hole loops)
+    Ul = Ufl if cons.n_vertex_rows == cons.n_rows else _svd_full(Jf[:cons.n_vertex_rows])[2]
     d = N.shape[1]
     if d == 0:
-        return 0, rank, [], N
+        return 0, rank, [], pinv
     signed = np.nonzero(signs != 0)[0]
     sN = signs[signed, None] * N[signed]
     if Ul.shape[1] == 0 and not signed.size:
@@ -92,7 +95,7 @@ def _second_order_flex(cons: LoopConstraints, signs: NDArray[np.float64],
         # extends (the one closest to ``prefer`` when given)
         z = N.T @ prefer if prefer is not None and np.linalg.norm(N.T @ prefer) > 1e-12 \
             else np.eye(d)[0]
-        return d, rank, [(0.0, N @ (z / np.linalg.norm(z)))], N
+        return d, rank, [(0.0, N @ (z / np.linalg.norm(z)))], pinv
 
     def fun(z: NDArray[np.float64]) -> NDArray[np.float64]:
         n = float(np.linalg.norm(z)) or 1e-300
@@ -121,7 +124,10 @@ def _second_order_flex(cons: LoopConstraints, signs: NDArray[np.float64],
         z0s.append(N.T @ prefer)
     if signed.size:  # the flex closest to folding every crease its assigned way
         z0s.append(N.T @ np.where(signs != 0, signs, 0.0))
-    z0s += [np.asarray(rng.standard_normal(d), dtype=np.float64) for _ in range(starts)]
+    # random starts drawn over the hinges and projected: the same starts whatever basis
+    # the SVD picked for the (degenerate) null space, so round-off in the SVD does not
+    # change which flex the search finds
+    z0s += [N.T @ rng.standard_normal(N.shape[0]) for _ in range(starts)]
     cands: list[tuple[float, NDArray[np.float64]]] = []
     for z0 in z0s:
         if np.linalg.norm(z0) < 1e-12:
@@ -141,7 +147,7 @@ def _second_order_flex(cons: LoopConstraints, signs: NDArray[np.float64],
         if good:
             best = max(good, key=lambda c: float(c[1] @ prefer))
             cands = [best] + [c for c in cands if c is not best]
-    return d, rank, cands, N
+    return d, rank, cands, pinv
 
 
 def check_rigid_foldability(mesh: CreaseMesh, *, facets: str = "rigid",
@@ -184,13 +190,11 @@ def _flex_at(cons: LoopConstraints, respect_assignment: bool,
     x0 = np.zeros(len(var)) if at is None else np.asarray(at, dtype=np.float64)
     rho0 = mesh.reference_fold_angles[var] + x0
     signs = _signs_of(mesh, var) if respect_assignment else np.zeros(len(var))
-    d, rank, cands, _ = _second_order_flex(cons, signs, pv, starts, seed, at)
+    d, rank, cands, (Ur, sr, Vr) = _second_order_flex(cons, signs, pv, starts, seed, at)
     if d == 0:
         return RigidityReport(0, rank, False, None, None, np.inf, readonly(var),
                               "first-order rigid: the closure Jacobian has full column rank, "
                               "no crease can move")
-    _, J = cons.evaluate(x0)
-    assert J is not None
     best_res = cands[0][0] if cands else np.inf
     signed = signs != 0
     for res, om in cands[:3]:
@@ -201,8 +205,7 @@ def _flex_at(cons: LoopConstraints, respect_assignment: bool,
             q, _ = cons.second_order(o, jac=False, at=at)
             rhs = np.zeros(cons.n_rows)
             rhs[:cons.n_vertex_rows] = -q
-            with _one_thread():
-                o2 = sla.lstsq(J, rhs, cond=_RANK_RTOL)[0]
+            o2 = Vr @ ((Ur.T @ rhs) / sr)    # minimum norm, same rank as the flex space
             # a trial fold: the flex must lead to closed folded states at shrinking steps
             ok = True
             for h in _TRIAL_STEPS:

@@ -42,7 +42,7 @@ from fabkit._util.caching import readonly
 from fabkit.errors import GeometryError, InvalidInput, format_ids
 from fabkit.origami.collider import _Collider
 from fabkit.origami.fold_path import FoldPath, PathMotion, facet_edge_lengths, path_parameter
-from fabkit.origami.loops import LoopConstraints, _newton, _svd, _svd_full
+from fabkit.origami.loops import RANK_MARGINAL_DECADES, LoopConstraints, _newton, _svd_full
 from fabkit.origami.positions import FacetTree
 from fabkit.origami.rigidity import (
     RigidityReport,
@@ -250,7 +250,9 @@ class _Walk:
             raise GeometryError(f"the reference state does not close (residual {err0:.2e}); "
                                 "its facets must have their true shape")
         self.states = [dv.copy()]
-        self.ranks = [_svd(J0)[0]]
+        full0 = _svd_full(J0)
+        self.ranks = [full0[0]]
+        self.margins = [full0[5]]
         self.clos = [err0]
         self.stop, self.message = "steps", ""
         self.stop_ids: tuple[int, ...] = ()
@@ -258,7 +260,7 @@ class _Walk:
         self.om2: NDArray[np.float64] | None = None   # set: leave a singular point
         self.rank_ref: int | None = None
         self.prev_dir: NDArray[np.float64] | None = None
-        self.cur: Any = None                          # SVD at the current state
+        self.cur: Any = full0                         # SVD at the current state
         self.h = step
 
     def leave_flat_start(self, facets: str, seed: int) -> None:
@@ -350,7 +352,7 @@ class _Walk:
                 return self._end("assignment", f"creases {format_ids(ids)} would fold against "
                                  "their mountain/valley assignment", ids)
         nxt_svd = _svd_full(self.cons.evaluate(xn)[1])   # type: ignore[arg-type]
-        rk_n = nxt_svd[0]
+        rk_n, margin_n = nxt_svd[0], nxt_svd[5]
         if self.collider is not None:
             hit = self.collider.first_collision(self.tree.positions(self.cons.full_delta(xn)))
             if hit is not None:
@@ -358,12 +360,16 @@ class _Walk:
                                  hit)
         self.states.append(xn)
         self.ranks.append(rk_n)
+        self.margins.append(margin_n)
         self.clos.append(err)
         if (self.om2 is None and self.rank_ref is not None and self.stop_at_bifurcation
                 and rk_n < self.rank_ref):
+            shaky = (f"; the rank decision is marginal (its gap in the singular values "
+                     f"beats the next by {margin_n:.2g} decades)"
+                     if margin_n < RANK_MARGINAL_DECADES else "")
             return self._end("bifurcation", f"the rank of the closure Jacobian drops from "
                              f"{self.rank_ref} to {rk_n} (a bifurcation point: several "
-                             "folding modes meet)")
+                             f"folding modes meet){shaky}")
         if self.om2 is None:
             self.prev_dir = base_dir
         self.rank_ref = rk_n
@@ -416,7 +422,8 @@ class _Walk:
         return FoldPath(self.mesh, readonly(angles), readonly(pos),
                         readonly(np.asarray(self.clos)),
                         readonly(np.asarray(self.ranks, dtype=np.int64)), readonly(self.var),
-                        self.stop, self.message, self.stop_ids)
+                        self.stop, self.message, self.stop_ids,
+                        readonly(np.asarray(self.margins, dtype=np.float64)))
 
 
 def motion_for(mesh: CreaseMesh, **kw: Any) -> Any:
