@@ -120,3 +120,32 @@ def test_flat_start_flex_unmoved_by_roundoff_in_the_input() -> None:
     assert a.foldable and b.foldable and a.rank == b.rank
     assert a.omega is not None and b.omega is not None
     np.testing.assert_allclose(a.omega, b.omega, rtol=0, atol=1e-9)
+
+
+def test_flex_search_independent_of_the_null_space_basis(monkeypatch: pytest.MonkeyPatch
+                                                         ) -> None:
+    # at the flat state the null space is degenerate (all its singular values are
+    # round-off), so which orthonormal basis the SVD returns for it is decided by
+    # round-off; rotating the basis (and that of the left null space) must not change
+    # the flex the second-order search finds
+    from fabkit import origami
+    from fabkit.origami import rigidity
+    from tests.test_origami_simulate import DATA
+    m = origami.load(DATA / "OrigamiSimulator_waterbombBase.svg")
+    ref = check_rigid_foldability(m)
+    real = rigidity._svd_full
+    rng = np.random.default_rng(8)
+
+    def rotated(J: np.ndarray) -> tuple:
+        rank, N, Ul, s, pinv, margin = real(J)
+        Q = np.linalg.qr(rng.standard_normal((N.shape[1],) * 2))[0]
+        P = np.linalg.qr(rng.standard_normal((Ul.shape[1],) * 2))[0]
+        return rank, N @ Q, Ul @ P, s, pinv, margin
+
+    monkeypatch.setattr(rigidity, "_svd_full", rotated)
+    got = check_rigid_foldability(m)
+    assert ref.foldable and got.foldable and ref.first_order_dof == got.first_order_dof >= 2
+    assert ref.omega is not None and got.omega is not None
+    # both converge to round-off (residual <= 1e-8 is accepted; measured ~1e-16): the
+    # same flex to well within the 1e-6 at which fold angles are compared elsewhere
+    np.testing.assert_allclose(got.omega, ref.omega, rtol=0, atol=1e-6)

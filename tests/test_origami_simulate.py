@@ -74,12 +74,16 @@ def test_moosers_train_folds() -> None:
     assert degrees - {4}          # vertices of degree 2, 5, 6, 7
     assert max(len(f) for f in m.faces_vertices) > 4    # pentagons, heptagons
     # flat start (second-order flex of 144 first-order ones), then a singular state
-    # (flat parts start to fold) left the same way: 2 accepted steps of 0.1 rad
+    # (flat parts start to fold) left the same way: 2 or 3 accepted steps of 0.1 rad
     path = simulate(m, step=0.1, max_steps=4, min_step=1e-3)
     assert path.n_steps >= 3
     _check_path(path)
     top = np.abs(path.fold_angles).max(1)
     assert np.all(np.diff(top) > 0) and top[-1] > 0.15
+    # every rank decision on the way is clear (a 1e-8 threshold once cut a cluster of
+    # singular values 7 % above it, and the path changed from one run to the next);
+    # measured margins 2.0 and 3.9 decades
+    assert path.marginal_ranks.size == 0, path.rank_margin
 
 
 def test_simulator_reproduces_closed_form_miura() -> None:

@@ -133,10 +133,16 @@ def _second_order_flex(cons: LoopConstraints, signs: NDArray[np.float64],
         if np.linalg.norm(z0) < 1e-12:
             continue
         z0 = z0 / np.linalg.norm(z0)
-        meth = "lm" if len(Ul.T) + len(signed) >= d else "trf"
         with _one_thread():
-            sol = least_squares(fun, z0, jac=jac, method=meth, xtol=1e-15, ftol=1e-15,
-                                gtol=1e-15, max_nfev=100 if meth == "trf" else 300)
+            # trust-region reflective with its exact (SVD) subproblem and unit scaling:
+            # its steps are minimum-norm, covariant under rotations of z, so the flex
+            # found does not depend on the basis the SVD picked for the degenerate null
+            # space (round-off decides it). MINPACK's "lm" is not: on the rank-deficient
+            # Jacobians here its pivoted-QR Gauss-Newton step is a basic solution, and
+            # SciPy >= 1.16 scales its variables by the Jacobian's columns.
+            sol = least_squares(fun, z0, jac=jac, method="trf", tr_solver="exact",
+                                x_scale=1.0, xtol=1e-15, ftol=1e-15, gtol=1e-15,
+                                max_nfev=300)
         res = float(np.abs(fun(sol.x)).max()) if sol.x.size else np.inf
         cands.append((res, N @ (sol.x / np.linalg.norm(sol.x))))
         if res <= _SECOND_ORDER_TOL:
