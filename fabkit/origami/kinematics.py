@@ -152,7 +152,7 @@ class ClosureReport:
 
     def worst(self, n: int = 5) -> list[tuple[int, float]]:
         """The ``n`` interior vertices with the largest residual, as ``(vertex, residual)``."""
-        o = np.argsort(-self.vertex_residuals)[:n]
+        o = np.argsort(-self.vertex_residuals, kind="stable")[:n]
         return [(int(self.vertices[i]), float(self.vertex_residuals[i])) for i in o]
 
 

@@ -282,7 +282,7 @@ def uncovered_regions(surface: Surface, curves: list[SurfaceCurve], width: float
                                              shape=(len(unc), len(unc))), directed=False)
     fa = surface.face_areas[unc]
     area = np.bincount(lab, weights=fa, minlength=n)
-    return [unc[lab == j] for j in np.argsort(-area)]
+    return [unc[lab == j] for j in np.argsort(-area, kind="stable")]
 
 
 def _region_info(surface: Surface, faces: NDArray[np.int64], reason: str) -> dict[str, Any]:

@@ -286,7 +286,7 @@ def _coverage(surface: Surface, curves: list[SurfaceCurve], panel_width: float
         cen = surface.vertices[surface.faces[unc]].mean(1)
         cx = np.stack([np.bincount(lab, weights=cen[:, k] * fa[unc], minlength=ncomp)
                        for k in range(3)], 1) / area[:, None]
-        for j in np.argsort(-area):
+        for j in np.argsort(-area, kind="stable"):
             gaps.append({"area": float(area[j]), "centroid": cx[j].tolist(),
                          "faces": int(np.sum(lab == j))})
     return cov, gaps
@@ -309,7 +309,7 @@ def breakpoint_paths(curves: list[SurfaceCurve], width: float,
             pid = -1
             if len(prev_pts):
                 dist = np.linalg.norm(prev_pts - p, axis=1)
-                for j in np.argsort(dist):
+                for j in np.argsort(dist, kind="stable"):
                     if dist[j] > 2.0 * width:
                         break
                     if int(j) not in claimed and int(j) in open_:
