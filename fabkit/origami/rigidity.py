@@ -184,7 +184,8 @@ def check_rigid_foldability(mesh: CreaseMesh, *, facets: str = "rigid",
     var = _variables(mesh, facets)
     cons = LoopConstraints(mesh, var)
     pv = None if prefer is None else np.asarray(prefer, dtype=np.float64)[var]
-    return _flex_at(cons, respect_assignment, pv, starts, seed, None)
+    with _one_thread():   # results independent of the BLAS thread count (see simulate)
+        return _flex_at(cons, respect_assignment, pv, starts, seed, None)
 
 
 def _flex_at(cons: LoopConstraints, respect_assignment: bool,

@@ -42,7 +42,13 @@ from fabkit._util.caching import readonly
 from fabkit.errors import GeometryError, InvalidInput, format_ids
 from fabkit.origami.collider import _Collider
 from fabkit.origami.fold_path import FoldPath, PathMotion, facet_edge_lengths, path_parameter
-from fabkit.origami.loops import RANK_MARGINAL_DECADES, LoopConstraints, _newton, _svd_full
+from fabkit.origami.loops import (
+    RANK_MARGINAL_DECADES,
+    LoopConstraints,
+    _newton,
+    _one_thread,
+    _svd_full,
+)
 from fabkit.origami.positions import FacetTree
 from fabkit.origami.rigidity import (
     RigidityReport,
@@ -166,12 +172,17 @@ def simulate(mesh: CreaseMesh, *, drive: Sequence[int] | Mapping[int, float] | N
         raise GeometryError("the crease mesh has no hinge that can fold (no M, V or U edge "
                             "between two facets)")
     goal = _Goal(mesh, var, m0, drive, target)
-    walk = _Walk(mesh, var, goal, step=float(step), tol=tol, min_step=min_step,
-                 collisions=collisions, respect_assignment=respect_assignment,
-                 stop_at_bifurcation=stop_at_bifurcation)
-    walk.leave_flat_start(facets, seed)
-    walk.run(int(max_steps), seed)
-    return walk.path()
+    # one BLAS thread for the whole walk: threaded reductions (LAPACK least squares,
+    # matrix-vector products) round differently with the thread count, and a path
+    # through singular states amplifies that (measured on the Moosers train: 0.025 rad
+    # apart with OPENBLAS_NUM_THREADS=1 and 2 before); the matrices are small anyway
+    with _one_thread():
+        walk = _Walk(mesh, var, goal, step=float(step), tol=tol, min_step=min_step,
+                     collisions=collisions, respect_assignment=respect_assignment,
+                     stop_at_bifurcation=stop_at_bifurcation)
+        walk.leave_flat_start(facets, seed)
+        walk.run(int(max_steps), seed)
+        return walk.path()
 
 
 class _Goal:
