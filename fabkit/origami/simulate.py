@@ -48,6 +48,7 @@ from fabkit.origami.loops import (
     _newton,
     _one_thread,
     _svd_full,
+    rank_at_gap,
 )
 from fabkit.origami.positions import FacetTree
 from fabkit.origami.rigidity import (
@@ -230,7 +231,11 @@ class _Goal:
         """The goal projected on the null space ``N`` at ``x``, and the goal's norm."""
         if self.dvec is not None:
             Nd = N[self.dvec != 0]
-            y = np.linalg.lstsq(Nd, self.dvec[self.dvec != 0], rcond=1e-10)[0]
+            # minimum-norm least squares with the rank cut at the widest gap (as for the
+            # Jacobian), not at a fixed rcond a singular value may sit next to
+            U, sv, Vt = np.linalg.svd(Nd, full_matrices=False)
+            r = rank_at_gap(sv, Nd.shape)[0]
+            y = Vt[:r].T @ ((U[:, :r].T @ self.dvec[self.dvec != 0]) / sv[:r])
             return N @ y, float(np.linalg.norm(self.dvec))
         assert self.tgt is not None
         g = np.where(np.isnan(self.tgt), 0.0, self.tgt - (self.ref + x))
