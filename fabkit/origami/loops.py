@@ -283,17 +283,12 @@ def rank_at_gap(s: ArrayLike, shape: tuple[int, int]) -> tuple[int, float]:
     return best + 1, margin
 
 
-def _svd(J: NDArray[np.float64]) -> tuple[int, NDArray[np.float64], NDArray[np.float64],
-                                          NDArray[np.float64]]:
-    """Rank, null-space basis (k, d), left null basis (r, l) and singular values of ``J``."""
-    return _svd_full(J)[:4]
-
-
 def _svd_full(J: NDArray[np.float64]) -> tuple[int, NDArray[np.float64], NDArray[np.float64],
                                                NDArray[np.float64], tuple[Any, Any, Any],
                                                float]:
-    """:func:`_svd` plus the truncated factors ``(U_r, s_r, V_r)`` of the pseudo-inverse
-    and the margin of the rank decision (decades, :func:`rank_at_gap`)."""
+    """Rank, null-space basis (k, d), left null basis (r, l), singular values, the
+    truncated factors ``(U_r, s_r, V_r)`` of the pseudo-inverse and the margin of the
+    rank decision (decades, :func:`rank_at_gap`) of ``J`` (r, k)."""
     r, k = J.shape
     if r == 0:
         return 0, np.eye(k), np.zeros((0, 0)), np.zeros(0), (np.zeros((0, 0)), np.zeros(0),
