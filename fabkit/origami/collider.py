@@ -45,7 +45,7 @@ class _Collider:
             (adj[:, 1] * nf + adj[:, 0]).tolist())
 
     def first_collision(self, x: NDArray[np.float64]) -> tuple[int, int] | None:
-        """The first pair of facets (ids) whose interiors cross, or None."""
+        """The pair of facets (ids, smallest first) whose interiors cross, or None."""
         from scipy.spatial import cKDTree
         T = x[self.tris]                                  # (t, 3, 3)
         cen = T.mean(1)
@@ -68,6 +68,10 @@ class _Collider:
                 hit |= _seg_tri(T[A, k], T[A, (k + 1) % 3], T[B, 0], T[B, 1], T[B, 2], 1e-9)
         if not hit.any():
             return None
-        h = int(np.nonzero(hit)[0][0])
-        a, b = int(self.owner[i[h]]), int(self.owner[j[h]])
-        return (min(a, b), max(a, b))
+        # the smallest facet pair among the crossings, not the first in the k-d tree's
+        # pair order (which its build and the SciPy version decide)
+        a = self.owner[i[hit]]
+        b = self.owner[j[hit]]
+        lo, hi = np.minimum(a, b), np.maximum(a, b)
+        h = int(np.lexsort((hi, lo))[0])
+        return (int(lo[h]), int(hi[h]))
