@@ -22,9 +22,11 @@ if TYPE_CHECKING:  # pragma: no cover
     from fabkit.origami.crease import CreaseMesh
 
 
-#: Singular values above this fraction of the largest always count (a crease folded by
-#: 1e-5 rad already gives a vertex's third row more than that); below it the rank is cut
-#: at the widest gap of the spectrum down to the round-off floor ``eps · max(r, k)``.
+#: Singular values above this fraction of the largest always count: a vertex whose
+#: creases fold by ρ gets a third-row singular value of order ρ, while the noise the
+#: solves leave in flat parts stays orders below (≤ 3e-7 measured on the Moosers train).
+#: Below it the rank is cut at the widest gap of the spectrum down to the round-off
+#: floor ``eps · max(r, k)``.
 _RANK_BAND_TOP = 1e-5
 
 #: A rank decision whose widest gap beats the runner-up by less than this many decades
