@@ -42,7 +42,14 @@ from fabkit._util.caching import readonly
 from fabkit.errors import GeometryError, InvalidInput, format_ids
 from fabkit.origami.collider import _Collider
 from fabkit.origami.fold_path import FoldPath, PathMotion, facet_edge_lengths, path_parameter
-from fabkit.origami.loops import LoopConstraints, _newton, _svd, _svd_full
+from fabkit.origami.loops import (
+    RANK_MARGINAL_DECADES,
+    LoopConstraints,
+    _newton,
+    _one_thread,
+    _svd_full,
+    rank_at_gap,
+)
 from fabkit.origami.positions import FacetTree
 from fabkit.origami.rigidity import (
     RigidityReport,
@@ -166,12 +173,17 @@ def simulate(mesh: CreaseMesh, *, drive: Sequence[int] | Mapping[int, float] | N
         raise GeometryError("the crease mesh has no hinge that can fold (no M, V or U edge "
                             "between two facets)")
     goal = _Goal(mesh, var, m0, drive, target)
-    walk = _Walk(mesh, var, goal, step=float(step), tol=tol, min_step=min_step,
-                 collisions=collisions, respect_assignment=respect_assignment,
-                 stop_at_bifurcation=stop_at_bifurcation)
-    walk.leave_flat_start(facets, seed)
-    walk.run(int(max_steps), seed)
-    return walk.path()
+    # one BLAS thread for the whole walk: threaded reductions (LAPACK least squares,
+    # matrix-vector products) round differently with the thread count, and a path
+    # through singular states amplifies that (measured on the Moosers train: 0.025 rad
+    # apart with OPENBLAS_NUM_THREADS=1 and 2 before); the matrices are small anyway
+    with _one_thread():
+        walk = _Walk(mesh, var, goal, step=float(step), tol=tol, min_step=min_step,
+                     collisions=collisions, respect_assignment=respect_assignment,
+                     stop_at_bifurcation=stop_at_bifurcation)
+        walk.leave_flat_start(facets, seed)
+        walk.run(int(max_steps), seed)
+        return walk.path()
 
 
 class _Goal:
@@ -219,7 +231,11 @@ class _Goal:
         """The goal projected on the null space ``N`` at ``x``, and the goal's norm."""
         if self.dvec is not None:
             Nd = N[self.dvec != 0]
-            y = np.linalg.lstsq(Nd, self.dvec[self.dvec != 0], rcond=1e-10)[0]
+            # minimum-norm least squares with the rank cut at the widest gap (as for the
+            # Jacobian), not at a fixed rcond a singular value may sit next to
+            U, sv, Vt = np.linalg.svd(Nd, full_matrices=False)
+            r = rank_at_gap(sv, Nd.shape)[0]
+            y = Vt[:r].T @ ((U[:, :r].T @ self.dvec[self.dvec != 0]) / sv[:r])
             return N @ y, float(np.linalg.norm(self.dvec))
         assert self.tgt is not None
         g = np.where(np.isnan(self.tgt), 0.0, self.tgt - (self.ref + x))
@@ -250,7 +266,9 @@ class _Walk:
             raise GeometryError(f"the reference state does not close (residual {err0:.2e}); "
                                 "its facets must have their true shape")
         self.states = [dv.copy()]
-        self.ranks = [_svd(J0)[0]]
+        full0 = _svd_full(J0)
+        self.ranks = [full0[0]]
+        self.margins = [full0[5]]
         self.clos = [err0]
         self.stop, self.message = "steps", ""
         self.stop_ids: tuple[int, ...] = ()
@@ -258,7 +276,7 @@ class _Walk:
         self.om2: NDArray[np.float64] | None = None   # set: leave a singular point
         self.rank_ref: int | None = None
         self.prev_dir: NDArray[np.float64] | None = None
-        self.cur: Any = None                          # SVD at the current state
+        self.cur: Any = full0                         # SVD at the current state
         self.h = step
 
     def leave_flat_start(self, facets: str, seed: int) -> None:
@@ -350,7 +368,7 @@ class _Walk:
                 return self._end("assignment", f"creases {format_ids(ids)} would fold against "
                                  "their mountain/valley assignment", ids)
         nxt_svd = _svd_full(self.cons.evaluate(xn)[1])   # type: ignore[arg-type]
-        rk_n = nxt_svd[0]
+        rk_n, margin_n = nxt_svd[0], nxt_svd[5]
         if self.collider is not None:
             hit = self.collider.first_collision(self.tree.positions(self.cons.full_delta(xn)))
             if hit is not None:
@@ -358,12 +376,16 @@ class _Walk:
                                  hit)
         self.states.append(xn)
         self.ranks.append(rk_n)
+        self.margins.append(margin_n)
         self.clos.append(err)
         if (self.om2 is None and self.rank_ref is not None and self.stop_at_bifurcation
                 and rk_n < self.rank_ref):
+            shaky = (f"; the rank decision is marginal (its gap in the singular values "
+                     f"beats the next by {margin_n:.2g} decades)"
+                     if margin_n < RANK_MARGINAL_DECADES else "")
             return self._end("bifurcation", f"the rank of the closure Jacobian drops from "
                              f"{self.rank_ref} to {rk_n} (a bifurcation point: several "
-                             "folding modes meet)")
+                             f"folding modes meet){shaky}")
         if self.om2 is None:
             self.prev_dir = base_dir
         self.rank_ref = rk_n
@@ -416,7 +438,8 @@ class _Walk:
         return FoldPath(self.mesh, readonly(angles), readonly(pos),
                         readonly(np.asarray(self.clos)),
                         readonly(np.asarray(self.ranks, dtype=np.int64)), readonly(self.var),
-                        self.stop, self.message, self.stop_ids)
+                        self.stop, self.message, self.stop_ids,
+                        readonly(np.asarray(self.margins, dtype=np.float64)))
 
 
 def motion_for(mesh: CreaseMesh, **kw: Any) -> Any:
