@@ -21,6 +21,11 @@ distance of its fourth corner from the plane of the other three) relative to the
 the number of panels with deleted (filled) rulings, and under ``gaps="cut"`` the share
 of the even curves' length left without panel (near-asymptotic or folding stretches).
 
+For **now** a ``where:`` line says where the deviation sits (:func:`_where`; every
+panel with ``--where``): at the trims or the centre, next to a cut hole or not, and its
+ratio to the geometric minimum κ_n(r)·v²/2 of a straight ruling tangent to Φ at the
+curve — with the width at which the worst panel would meet 1 %.
+
 Cases: a jittered cylinder and a jittered paraboloid (Delaunay of seeded random
 points on the exact surface, as in the tests), and the real meshes
 ``tests/data/meshes/inspired_mesh.obj`` (libigl's roof, metres) and ``hypar.obj``
@@ -47,6 +52,7 @@ from fabkit import patterns  # noqa: E402
 from fabkit import strips as S  # noqa: E402
 from fabkit.geometry.surface import Surface  # noqa: E402
 from fabkit.patterns import join_rays  # noqa: E402
+from fabkit.strips.strip import ACROSS, _distances  # noqa: E402
 
 
 def _rays(s, starts, direction, length):
@@ -93,6 +99,79 @@ def _warp(t):
     return float(h.max()) if len(h) else 0.0
 
 
+def _where(td, s):
+    """Where each panel's deviation sits, against the geometric minimum of a straight
+    ruling: a ruling tangent to Φ at the curve leaves it by κ_n(r)·v²/2 at distance v
+    (κ_n the normal curvature along the ruling, from the jet estimate at the curve).
+
+    Per panel: its own median width ``w``; the largest deviation ``dev`` (points over
+    Φ's boundary left out, as in :func:`fabkit.strips.evaluate`) and where it is —
+    ``f`` = |v| / the ruling's half-length on that side (1: at the trim), ``hole`` = the
+    ruling is within two of a cut end (``gaps="cut"``); ``ratio`` = the median over
+    rulings of (largest deviation on the ruling) / (κ_n·v²/2 at its far end), ≈ 1 when
+    the deviation is the geometric minimum (over the rulings whose bound is at least a
+    tenth of the panel's deviation; NaN where none is: κ_n ≈ 0, as on a cylinder, and
+    the deviation is the faceting of the mesh); ``centre`` = the largest distance of the
+    centre line from Φ (the sag of the mesh's facets under the smoothed curve, e²κ/8 for
+    edges e, and the drift of :func:`fabkit.strips.conjugate.smooth_conjugate`);
+    ``w1`` = the width at which the panel would meet 1 % if the
+    deviation stays that minimum (dev/w ∝ w).
+    """
+    cv = s.curvature(estimator="jet")
+    rows = []
+    for t in td:
+        p, A, B = np.asarray(t.center), np.asarray(t.left), np.asarray(t.right)
+        k = len(p)
+        d, over = _distances(s, t)
+        d = np.where(over, 0.0, d).reshape(k, len(ACROSS))
+        pts = A[:, None] * (1 - ACROSS[None, :, None]) + B[:, None] * ACROSS[None, :, None]
+        v = np.linalg.norm(pts - p[:, None], axis=2)
+        vl, vr = np.linalg.norm(A - p, axis=1), np.linalg.norm(B - p, axis=1)
+        side = np.where(ACROSS[None, :] * (vl + vr)[:, None] < vl[:, None], vl[:, None],
+                        vr[:, None])
+        lc = s.locate(p)
+        r = (A - B) / np.maximum(np.linalg.norm(A - B, axis=1), 1e-300)[:, None]
+        kn = np.abs(cv.at(lc.faces, lc.barycentric).normal_curvature(r))
+        bound = 0.5 * kn * np.maximum(vl, vr) ** 2
+        j, q = np.unravel_index(int(np.argmax(d)), d.shape)
+        wk = float(np.median(vl + vr))
+        dev = float(d.max())
+        cut = t.meta.get("cut", {})
+        hole = cut.get("pieces", 1) > 1 and (
+            (j < 2 and cut.get("index", 0) > 0)
+            or (j >= k - 2 and cut.get("index", 0) < cut.get("pieces", 1) - 1)
+            or (j < 2 and cut["spans"][cut["index"]][0] > 1e-9)
+            or (j >= k - 2 and cut["spans"][cut["index"]][1] < cut["curve_length"] - 1e-9))
+        big = bound > 0.1 * dev  # rulings whose bound is not lost in the faceting
+        ratio = float(np.median(d.max(1)[big] / bound[big])) if big.any() else float("nan")
+        rows.append({"id": t.id, "curve": t.meta.get("curve_index"), "k": k, "w": wk,
+                     "wmax": float((vl + vr).max()), "dev": dev, "dev_w": dev / wk,
+                     "f": float(v[j, q] / max(side[j, q], 1e-300)), "hole": bool(hole),
+                     "ratio": ratio, "centre": float(np.asarray(lc.distance).max()),
+                     "w1": wk * 0.01 / max(dev / wk, 1e-300)})
+    return rows
+
+
+def _print_where(rows, units, full):
+    if full:
+        for r in rows:
+            print(f"    {r['id']:>4s} c{r['curve']}: {r['k']} rulings, w {r['w']:.3g} (max "
+                  f"{r['wmax']:.3g}) {units}; dev {r['dev']:.3g} = {100 * r['dev_w']:.2f} % of "
+                  f"its w at f={r['f']:.2f}{' next to a hole' if r['hole'] else ''}; "
+                  f"dev/(κ_n v²/2) {r['ratio']:.2f}; centre {r['centre']:.2g}; 1 % at "
+                  f"w ≤ {r['w1']:.3g}")
+    worst = max(rows, key=lambda r: r["dev_w"])
+    at_end = sum(r["f"] > 0.9 for r in rows)
+    ratios = np.array([r["ratio"] for r in rows if np.isfinite(r["ratio"])] or [np.nan])
+    print(f"  where: max dev/own w {100 * worst['dev_w']:.2f} % ({worst['id']}, w "
+          f"{worst['w']:.3g}, max {worst['wmax']:.3g} {units}); the max at the trim (f > 0.9) "
+          f"on {at_end}/{len(rows)} panels, next to a hole on "
+          f"{sum(r['hole'] for r in rows)}; dev/(κ_n v²/2) median "
+          f"{np.median(ratios):.2f} (panels {ratios.min():.2f}–{ratios.max():.2f}); centre "
+          f"off Φ ≤ {max(r['centre'] for r in rows):.2g} {units}; 1 % of own w needs w ≤ "
+          f"{min(r['w1'] for r in rows):.3g} {units} (worst panel)")
+
+
 def _run(s, cs, w, kscale, **kw):
     t0 = time.perf_counter()
     td = S.tangent_developable(s, cs, width=w, **kw)
@@ -105,7 +184,8 @@ def _run(s, cs, w, kscale, **kw):
     covered = sum(t.meta["cut"]["spans"][t.meta["cut"]["index"]][1]
                   - t.meta["cut"]["spans"][t.meta["cut"]["index"]][0] for t in td)
     unc, tot = total - covered, total
-    return {"s": dt, "n": len(td), "K": ev.abs_gaussian_max / kscale, "n_filled": len(filled),
+    return {"td": td, "s": dt, "n": len(td), "K": ev.abs_gaussian_max / kscale,
+            "n_filled": len(filled),
             "dev": ev.deviation_max / wd, "gap": ev.max_gap / wd, "ovl": ev.max_overlap / wd,
             "warp": max(_warp(t) for t in td) / wd, "unc": unc / tot if tot else 0.0}
 
@@ -114,6 +194,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", nargs="*", default=list(CASES), choices=list(CASES))
     ap.add_argument("--no-paper", action="store_true", help="skip the slow first-landed path")
+    ap.add_argument("--where", action="store_true", help="print the deviation of every panel")
     a = ap.parse_args()
     for name in a.cases:
         s, cs, w, kscale = CASES[name]()
@@ -129,6 +210,7 @@ def main() -> None:
                   f"with deleted rulings); |K|max/scale {r['K']:.3g}; quad warp/w {r['warp']:.2g}; "
                   f"deviation/w {r['dev']:.4f}; gap/w {r['gap']:.4f}, overlap/w "
                   f"{r['ovl']:.4f}; uncovered {100 * r['unc']:.1f} % of the curves")
+        _print_where(_where(runs["now"]["td"], s), s.units, a.where)
         ratios = ", ".join(f"{lab}/now {r['s'] / runs['now']['s']:.1f}x"
                            for lab, r in runs.items() if lab != "now")
         print(f"  time per panel: {ratios}")
