@@ -86,9 +86,12 @@ def _real(name, width):
     return s, cs, 2 * width, kmax
 
 
+#: pattern width of the real meshes (times ``--scale``)
+SCALE = [1.0]
+
 CASES = {"cyl": case_cyl, "para": case_para,
-         "inspired": lambda: _real("inspired_mesh.obj", 1.2),
-         "hypar": lambda: _real("hypar.obj", 0.5)}
+         "inspired": lambda: _real("inspired_mesh.obj", 1.2 * SCALE[0]),
+         "hypar": lambda: _real("hypar.obj", 0.5 * SCALE[0])}
 
 
 def _warp(t):
@@ -195,7 +198,11 @@ def main() -> None:
     ap.add_argument("--cases", nargs="*", default=list(CASES), choices=list(CASES))
     ap.add_argument("--no-paper", action="store_true", help="skip the slow first-landed path")
     ap.add_argument("--where", action="store_true", help="print the deviation of every panel")
+    ap.add_argument("--scale", type=float, default=1.0,
+                    help="pattern width of the real meshes times this (the width scan of the "
+                         "'1 %% at w <=' figure)")
     a = ap.parse_args()
+    SCALE[0] = a.scale
     for name in a.cases:
         s, cs, w, kscale = CASES[name]()
         print(f"{name}: {s}, {len(cs)} curves, width {w:g} {s.units}, K scale {kscale:.3g}")
