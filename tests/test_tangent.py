@@ -53,7 +53,9 @@ def _v_curve(surface, psi_end, psi_mid, n=121, half=300.0):
 def test_a_near_asymptotic_stretch_cuts_the_panel_in_two(jcyl):
     thr = math.radians(20.0)
     c, psi, z = _v_curve(jcyl, math.radians(60.0), math.radians(5.0))
-    td = S.tangent_developable(jcyl, [c], width=100.0, threshold=thr)
+    with pytest.warns(RuntimeWarning, match=r"of the even curves' length has no panel.*"
+                      r"along curves 0 \("):
+        td = S.tangent_developable(jcyl, [c], width=100.0, threshold=thr)
     assert len(td) == 2
     assert [t.id for t in td] == ["S0", "S1"]
     cut = td[0].meta["cut"]
@@ -157,3 +159,15 @@ def test_discrete_developable_zeroes_the_measured_curvature_on_a_jittered_parabo
     ii_tr = (2 * a * t[:, 0] * r1[:, 0] + 2 * b * t[:, 1] * r1[:, 1]) / g
     ii_tt = (2 * a * t[:, 0] ** 2 + 2 * b * t[:, 1] ** 2) / g
     assert np.abs(ii_tr / ii_tt).max() < 0.05
+
+
+def test_a_curve_covered_end_to_end_does_not_warn(jcyl):
+    """ψ from 35° to 25°, everywhere above the 20° threshold (and the curve, φ ≤ 0.5
+    rad, on the 1.6 rad wide mesh): one panel over the whole curve, no warning."""
+    import warnings
+
+    c, _, _ = _v_curve(jcyl, math.radians(35.0), math.radians(25.0), n=41, half=200.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        (t,) = S.tangent_developable(jcyl, [c], width=100.0)
+    assert t.meta["cut"]["uncovered_length"] == 0.0

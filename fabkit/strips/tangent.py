@@ -58,6 +58,10 @@ MIN_PIECE_RULINGS = 5
 #: 19's goal of 1e-6).
 UNRESOLVED_K = 1e-7
 
+#: Under ``gaps="cut"``, a RuntimeWarning names the curves when more than this share
+#: of the even curves' length (the goals' 1 % of issue 19) is left without panel.
+UNCOVERED_WARN = 0.01
+
 
 def _check_weights(weights: dict[str, float] | None) -> dict[str, float]:
     out = dict(DEFAULT_WEIGHTS)
@@ -113,7 +117,11 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
     ``meta["deleted_unresolved"]``, :data:`UNRESOLVED_K`), and the holes are reported
     (``meta["cut"]``:
     ``pieces``, their ``spans`` in arc length, ``uncovered_length`` of the curve); a
-    curve whose rulings are all near-tangent gets no panel.
+    curve whose rulings are all near-tangent gets no panel; when more than
+    :data:`UNCOVERED_WARN` of the even curves' length is bare a RuntimeWarning names
+    the curves (on libigl's roof 14.6 % at 1.2 m spacing and still 13.0 % at 0.4 m;
+    a 10° / 5° threshold leaves 11.9 % / 12.9 % and makes rulings fold and panels
+    reach 10 m: the stretches run near-asymptotic).
 
     Beyond the paper: rulings that cross their neighbours inside the trimmed panel
     (``Strip.singular_rulings``) are deleted like the near-tangent ones (up to six
@@ -240,6 +248,8 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
             f"conjugate to the tangent lie within {math.degrees(thr):.3g}° of it (near-asymptotic "
             "directions) or fold; use method 'binormal', a smaller threshold, or gaps='fill'",
             kind="curves")
+    if gaps == "cut":
+        _warn_uncovered(cs, out, thr, surface.units)
     if mode == "trim":
         trims, report = optimise_trims(plans, wts, nfev)
         out = [_retrimmed(surface, st, pl, v, report) for st, pl, v in zip(out, plans, trims)]
@@ -247,6 +257,34 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
         st.meta.pop("_has", None)
         st.meta.pop("_nb", None)
     return out
+
+
+def _warn_uncovered(cs: list[Any], out: list[Strip], thr: float, units: str) -> None:
+    """A RuntimeWarning when the cut holes leave more than :data:`UNCOVERED_WARN` of the
+    even curves' length without panel (the band around them is bare)."""
+    lengths = {i: float(cs[i].length) for i in range(0, len(cs), 2)}
+    covered = dict.fromkeys(lengths, 0.0)
+    for st in out:
+        cut = st.meta["cut"]
+        a, b = cut["spans"][cut["index"]]
+        covered[st.meta["curve_index"]] += b - a
+    bare = {i: max(lengths[i] - covered[i], 0.0) for i in lengths}
+    total = sum(lengths.values())
+    miss = sum(bare.values())
+    if total <= 0 or miss <= UNCOVERED_WARN * total:
+        return
+    worst = sorted((i for i in bare if bare[i] > UNCOVERED_WARN * lengths[i]),
+                   key=lambda i: -bare[i])
+    names = ", ".join(f"{i} ({bare[i]:.3g} of {lengths[i]:.3g})" for i in worst[:6])
+    more = f" and {len(worst) - 6} more" if len(worst) > 6 else ""
+    warnings.warn(
+        f"tangent developable: {miss:.3g} {units} ({100 * miss / total:.1f} %) of the even "
+        f"curves' length has no panel, so the band around it is bare: along curves {names}"
+        f"{more} the conjugate rulings lie within {math.degrees(thr):.3g}° of the tangent "
+        "(near-asymptotic) or fold (meta['cut']); neither narrower panels nor a smaller "
+        "threshold close such stretches; use method 'binormal', a pattern running in another "
+        "direction there, or gaps='fill' (not developable there)", RuntimeWarning,
+        stacklevel=3)
 
 
 def _check_optimize(optimize: Any) -> str | None:
