@@ -171,3 +171,31 @@ def test_a_curve_covered_end_to_end_does_not_warn(jcyl):
         warnings.simplefilter("error", RuntimeWarning)
         (t,) = S.tangent_developable(jcyl, [c], width=100.0)
     assert t.meta["cut"]["uncovered_length"] == 0.0
+
+
+def test_anchored_offset_follows_the_slope_and_holds_to_the_target():
+    """_anchored_offset minimises Σ w (δ − e)² + L² Σ Δu (δ′ + σ̄)²: where the target e is
+    the (trapezoid) integral −∫σ both terms vanish and δ = e for any L; with L → 0
+    δ → e; with L large and e = 0, δ′ = −σ̄ and δ has zero weighted mean."""
+    from fabkit.strips.conjugate import _anchored_offset
+
+    rng = np.random.default_rng(4)
+    u = np.cumsum(rng.uniform(0.5, 1.5, 40))
+    sigma = 0.01 * np.sin(u / 3.0) + 0.002
+    e = -np.concatenate([[0.0], np.cumsum(0.5 * (sigma[1:] + sigma[:-1]) * np.diff(u))])
+    for length in (0.1, 3.0, 1e3):
+        assert np.allclose(_anchored_offset(u, sigma, e, length), e, atol=1e-9)
+    other = rng.normal(0.0, 0.05, len(u))
+    assert np.allclose(_anchored_offset(u, sigma, other, 1e-6), other, atol=1e-9)
+    d = _anchored_offset(u, sigma, np.zeros_like(u), 1e4)
+    sb = 0.5 * (sigma[1:] + sigma[:-1])
+    assert np.allclose(np.diff(d) / np.diff(u), -sb, atol=1e-6)
+    wt = np.gradient(u)  # the trapezoid weights up to the end halves
+    wt[0], wt[-1] = 0.5 * (u[1] - u[0]), 0.5 * (u[-1] - u[-2])
+    assert abs(np.sum(wt * d)) < 1e-6 * np.sum(wt) * np.abs(d).max()
+
+
+def test_bad_anchor(jcyl):
+    c, _, _ = _v_curve(jcyl, math.radians(35.0), math.radians(25.0), n=21, half=200.0)
+    with pytest.raises(InvalidInput, match="anchor"):
+        S.tangent_developable(jcyl, [c], width=100.0, anchor=-1.0)

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.linalg import solve_banded
 
 from fabkit._util.arrays import check_positive
 from fabkit._util.arrays import dot as _dot
@@ -35,6 +36,7 @@ CONJUGATE_BANDWIDTH = 2.0
 
 
 def smooth_conjugate(surface: Surface, curve: SurfaceCurve, bandwidth: float | None = None,
+                     anchor: float | None = None,
                      ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
                                 NDArray[np.float64], NDArray[np.bool_]]:
     """Rulings of the tangent developable from a smoothed field of tangent planes.
@@ -52,8 +54,9 @@ def smooth_conjugate(surface: Surface, curve: SurfaceCurve, bandwidth: float | N
     1. the curve points and the osculating-jet normals (Cazals & Pouget 2003) at the
        samples are smoothed together by local-quadratic regression in arc length
        (Gaussian kernel of standard deviation ``bandwidth``);
-    2. the normal is made orthogonal to the tangent ``t`` of the smoothed curve c̃
-       and unit;
+    2. c̃ is moved along the normal by δ, ``δ′ = −c̃′·n`` (with ``anchor``: over
+       short lengths, δ held to Φ over ``anchor`` × ``bandwidth``,
+       :func:`_anchored_offset`); its tangent ``t`` is made orthogonal to the normal;
     3. the ruling is ``r = n × n′``, oriented so that ``r·B ≥ 0``; ``t`` and ``n′`` are
        the second-order differences over the samples with which the panel's K is
        measured (:meth:`Strip.gaussian_curvature`).
@@ -70,11 +73,20 @@ def smooth_conjugate(surface: Surface, curve: SurfaceCurve, bandwidth: float | N
     bandwidth : float, optional
         Kernel width (model units); default :data:`CONJUGATE_BANDWIDTH` (2) × the mesh's mean
         edge length.
+    anchor : float, optional
+        In kernel widths: over longer stretches the centre line stays on Φ. Default
+        None: δ is the zero-mean integral of the slope, which drifts (12–37 mm on
+        libigl's roof, the floor of the deviation at narrow widths). On that roof
+        ``anchor=1`` keeps the centre within 8 mm and halves the deviation at 0.8 m
+        panels (6.5 → 3.4 % of the width), but moves which rulings are cut at
+        near-asymptotic stretches, and the seam gaps / overlaps rise from 2.1 / 1.0 %
+        to 6.2 / 4.4 % (benchmarks/bench_tangent.py); hence not the default yet.
 
     Returns
     -------
     center : (k, 3) float64
-        The smoothed curve ``c̃`` (within O(h²κ) of the samples: the panel's centre line).
+        The smoothed curve moved by δ (within O(h²κ) of the samples and of Φ: the
+        panel's centre line).
     tangents, normals : (k, 3) float64
         ``t`` and ``n`` (unit, ``n·t = 0``).
     rulings : (k, 3) float64
@@ -115,11 +127,20 @@ def smooth_conjugate(surface: Surface, curve: SurfaceCurve, bandwidth: float | N
     order: Literal[1, 2] = 2 if k >= 3 else 1
     # A polyline on a faceted mesh dips between its vertices (chord sagitta, h²/8R):
     # its slope along N is noise of O(h/R) that would tilt the tangent plane of the
-    # panel (1.4° off the generators on a cylinder). Move the centre along N by
-    # δ = −∫ c̃′·N ds (zero mean) so that its tangent lies in the plane ⟂ N.
+    # panel (1.4° off the generators on a cylinder). The centre moves along N by δ
+    # with δ′ = −c̃′·N so that its tangent lies in the plane ⟂ N (default: δ its
+    # integral, zero mean — a random walk of the slope noise, the centre lines of
+    # inspired_mesh's panels 12–37 mm off Φ); with ``anchor`` δ is also held to Φ over
+    # that many kernel widths (:func:`_anchored_offset`). The tangent is then made ⟂ N
+    # (tilting N instead makes n′ noisy: rulings 3° off a cylinder's generators).
     slope = _dot(np.gradient(c, u, axis=0, edge_order=order), N)
-    delta = np.concatenate([[0.0], np.cumsum(0.5 * (slope[1:] + slope[:-1]) * np.diff(u))])
-    delta = -(delta - delta.mean())
+    if anchor is None:  # δ = −∫ c̃′·N ds, zero mean
+        delta = np.concatenate([[0.0], np.cumsum(0.5 * (slope[1:] + slope[:-1]) * np.diff(u))])
+        delta = -(delta - delta.mean())
+    else:
+        loc = surface.locate(c)
+        e = -_dot(c - np.asarray(loc.points), N)  # δ that puts each sample on Φ
+        delta = _anchored_offset(u, slope, e, check_positive(anchor, "anchor") * h)
     c = c + delta[:, None] * N
     t = np.gradient(c, u, axis=0, edge_order=order)
     t = _unit(t - _dot(t, N)[:, None] * N)
@@ -133,6 +154,34 @@ def smooth_conjugate(surface: Surface, curve: SurfaceCurve, bandwidth: float | N
     r = _unit(np.where(defined[:, None], r, B))
     r = np.where((_dot(r, B) < 0)[:, None], -r, r)
     return c, t, N, r, defined
+
+
+def _anchored_offset(u: NDArray[np.float64], slope: NDArray[np.float64],
+                     target: NDArray[np.float64], length: float) -> NDArray[np.float64]:
+    """Offset δ(u) along the normal: ``δ′ = −slope`` over lengths below ``length``, ``δ =
+    target`` (the surface) over longer ones.
+
+    Minimises ``Σ wᵢ (δᵢ − targetᵢ)² + length² Σ Δuᵢ ((δᵢ₊₁ − δᵢ)/Δuᵢ + σ̄ᵢ)²`` (σ̄ the
+    mean slope over the interval, wᵢ the trapezoid weights): a tridiagonal system.
+    """
+    k = len(u)
+    du = np.maximum(np.diff(u), 1e-300)
+    wt = np.zeros(k)
+    wt[:-1] += 0.5 * du
+    wt[1:] += 0.5 * du
+    sb = 0.5 * (slope[1:] + slope[:-1])
+    c = length ** 2 / du  # coupling of δᵢ, δᵢ₊₁
+    diag = wt.copy()
+    diag[:-1] += c
+    diag[1:] += c
+    rhs = wt * target
+    rhs[:-1] += length ** 2 * sb
+    rhs[1:] -= length ** 2 * sb
+    ab = np.zeros((3, k))
+    ab[0, 1:] = -c
+    ab[1] = diag
+    ab[2, :-1] = -c
+    return np.asarray(solve_banded((1, 1), ab, rhs), dtype=np.float64)
 
 
 def conjugate_rulings(surface: Surface, curve: SurfaceCurve, method: str = "discrete",

@@ -77,7 +77,8 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
                         threshold: float = math.radians(20.0), *, conjugate: str = "smooth",
                         optimize: bool | str = True, weights: dict[str, float] | None = None,
                         max_nfev: int = 50, spacing: float | str | None = "auto",
-                        split_at_breakpoints: bool = True, gaps: str = "cut") -> list[Strip]:
+                        split_at_breakpoints: bool = True, gaps: str = "cut",
+                        anchor: float | None = None) -> list[Strip]:
     """Developable panels circumscribed to Φ along the even geodesics (paper 1, §3.1).
 
     The four steps of the paper, for each geodesic ``s_i`` with even ``i``:
@@ -172,6 +173,10 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
         the panel and starts the next after the hole; ``"fill"`` is the paper's
         interpolation (with the turning-rate limit and, under ``optimize="trim"``, the
         free step 4 for those panels).
+    anchor : float, optional
+        With ``conjugate="smooth"``: hold the panel's centre line to Φ over this many
+        kernel widths (:func:`smooth_conjugate`); default None, the zero-mean integral
+        of the polyline's slope, which drifts off Φ by centimetres on long curves.
 
     Returns
     -------
@@ -222,6 +227,8 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
     if nfev < 1:
         raise InvalidInput(f"max_nfev must be >= 1, got {max_nfev!r}")
     mode = _check_optimize(optimize)
+    if anchor is not None:
+        anchor = check_positive(anchor, "anchor")
     if gaps not in GAPS:
         raise InvalidInput(f"gaps must be one of {', '.join(GAPS)}, got {gaps!r}")
     # |K| scale of the cut (UNRESOLVED_K): the surface's |K|max, for a (nearly)
@@ -238,7 +245,8 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
             hp = max(h, piece.length / MAX_AUTO_RULINGS) if (h is not None and auto) else h
             guide = resample_for_panels(surface, piece, hp) if hp is not None else piece
             for st, plan in _tangent_developable_one(surface, cs, i, guide, w, thr, conjugate,
-                                                     mode, wts, nfev, len(out), gaps, k_ref):
+                                                     mode, wts, nfev, len(out), gaps, k_ref,
+                                                     anchor):
                 st.meta["piece"] = j
                 out.append(st)
                 plans.append(plan)
@@ -302,7 +310,7 @@ def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: Sur
                              width: float | None, thr: float, conjugate: str,
                              optimize: str | None, weights: dict[str, float], max_nfev: int,
                              first_id: int, gaps: str, k_ref: float,
-                             ) -> list[tuple[Strip, TrimPlan]]:
+                             anchor: float | None = None) -> list[tuple[Strip, TrimPlan]]:
     sid = f"S{first_id}"
     T, N, B = _frame(curve)
     p = np.asarray(curve.points, dtype=np.float64)
@@ -312,7 +320,7 @@ def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: Sur
     if conjugate == "smooth" and k >= 3:
         # the panel is tangent to the smoothed planes along the smoothed curve, which
         # lies on each ruling: developable by construction (see smooth_conjugate)
-        p, T, N, r, defined = smooth_conjugate(surface, curve)
+        p, T, N, r, defined = smooth_conjugate(surface, curve, anchor=anchor)
         B = np.cross(T, N)
     else:
         r, defined = conjugate_rulings(surface, curve, conjugate)
