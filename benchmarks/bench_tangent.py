@@ -31,7 +31,8 @@ points on the exact surface, as in the tests), and the real meshes
 ``tests/data/meshes/inspired_mesh.obj`` (libigl's roof, metres) and ``hypar.obj``
 (a Rhino export, metres) with a parallel-transport pattern.
 
-Run: ``python benchmarks/bench_tangent.py [--cases cyl para inspired hypar]``
+Run: ``python benchmarks/bench_tangent.py [--cases cyl para inspired hypar] [--no-paper]
+[--where] [--scale F] [--anchor A]``
 """
 
 from __future__ import annotations
@@ -198,6 +199,9 @@ def main() -> None:
     ap.add_argument("--cases", nargs="*", default=list(CASES), choices=list(CASES))
     ap.add_argument("--no-paper", action="store_true", help="skip the slow first-landed path")
     ap.add_argument("--where", action="store_true", help="print the deviation of every panel")
+    ap.add_argument("--anchor", type=float, default=None,
+                    help="'now' with tangent_developable(anchor=...): the centre line held to "
+                         "the surface over this many kernel widths")
     ap.add_argument("--scale", type=float, default=1.0,
                     help="pattern width of the real meshes times this (the width scan of the "
                          "'1 %% at w <=' figure)")
@@ -211,7 +215,7 @@ def main() -> None:
             runs["paper"] = _run(s, cs, w, kscale, conjugate="discrete", optimize="free",
                                  gaps="fill")
         runs["start"] = _run(s, cs, w, kscale, gaps="fill")
-        runs["now"] = _run(s, cs, w, kscale)
+        runs["now"] = _run(s, cs, w, kscale, anchor=a.anchor)
         for label, r in runs.items():
             print(f"  {label:6s} {r['s']:.3f} s/panel ({r['n']} panels, {r['n_filled']} on curves "
                   f"with deleted rulings); |K|max/scale {r['K']:.3g}; quad warp/w {r['warp']:.2g}; "
