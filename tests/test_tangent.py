@@ -199,3 +199,15 @@ def test_bad_anchor(jcyl):
     c, _, _ = _v_curve(jcyl, math.radians(35.0), math.radians(25.0), n=21, half=200.0)
     with pytest.raises(InvalidInput, match="anchor"):
         S.tangent_developable(jcyl, [c], width=100.0, anchor=-1.0)
+
+
+def test_an_anchored_centre_stays_on_a_jittered_cylinder(jcyl):
+    """anchor=1 holds the centre line to Φ and tilts the planes by the slope left over:
+    on the cylinder the rulings must stay generators (the unanchored ones are within
+    0.02°; the tilt costs up to 0.9° here, 2° is the bound used above), K = 0, and the
+    centre within 1 mm of the exact cylinder (the facets' sag e²/8R is 0.2–0.3 mm)."""
+    c, _, _ = _v_curve(jcyl, math.radians(35.0), math.radians(25.0), n=41, half=200.0)
+    (t,) = S.tangent_developable(jcyl, [c], width=100.0, anchor=1.0)
+    assert np.degrees(np.arccos(np.abs(t.rulings[:, 2]).min())) < 2.0
+    assert t.meta["abs_gaussian_max"] < 1e-6 / R ** 2
+    assert np.abs(np.linalg.norm(t.center[:, :2], axis=1) - R).max() < 1.0

@@ -74,13 +74,14 @@ def smooth_conjugate(surface: Surface, curve: SurfaceCurve, bandwidth: float | N
         Kernel width (model units); default :data:`CONJUGATE_BANDWIDTH` (2) × the mesh's mean
         edge length.
     anchor : float, optional
-        In kernel widths: over longer stretches the centre line stays on Φ. Default
-        None: δ is the zero-mean integral of the slope, which drifts (12–37 mm on
-        libigl's roof, the floor of the deviation at narrow widths). On that roof
-        ``anchor=1`` keeps the centre within 8 mm and halves the deviation at 0.8 m
-        panels (6.5 → 3.4 % of the width), but moves which rulings are cut at
-        near-asymptotic stretches, and the seam gaps / overlaps rise from 2.1 / 1.0 %
-        to 6.2 / 4.4 % (benchmarks/bench_tangent.py); hence not the default yet.
+        In kernel widths: over longer stretches the centre line stays on Φ, and the
+        slope that leaves tilts the planes. Default None: δ is the zero-mean integral
+        of the slope, which drifts (12–37 mm on libigl's roof, the floor of the
+        deviation at narrow widths). There, at 0.8 m panels, ``anchor=1`` keeps the
+        centre within 8 mm and halves the deviation (6.4 → 3.1 % of the median width;
+        worst panel 3.1 → 1.8 % of its own), but the seam gaps / overlaps rise from
+        2.1 / 1.0 % to 3.3 / 1.6 % and rulings on a jittered cylinder move 0.9° off the
+        generators (0.01° without); hence not the default yet.
 
     Returns
     -------
@@ -131,8 +132,9 @@ def smooth_conjugate(surface: Surface, curve: SurfaceCurve, bandwidth: float | N
     # with δ′ = −c̃′·N so that its tangent lies in the plane ⟂ N (default: δ its
     # integral, zero mean — a random walk of the slope noise, the centre lines of
     # inspired_mesh's panels 12–37 mm off Φ); with ``anchor`` δ is also held to Φ over
-    # that many kernel widths (:func:`_anchored_offset`). The tangent is then made ⟂ N
-    # (tilting N instead makes n′ noisy: rulings 3° off a cylinder's generators).
+    # that many kernel widths (:func:`_anchored_offset`), and the slope that leaves
+    # (smoothed over the kernel) tilts N about B. The tangent is then made ⟂ N (tilting
+    # N by the raw slope instead makes n′ noisy: rulings 3° off a cylinder's generators).
     slope = _dot(np.gradient(c, u, axis=0, edge_order=order), N)
     if anchor is None:  # δ = −∫ c̃′·N ds, zero mean
         delta = np.concatenate([[0.0], np.cumsum(0.5 * (slope[1:] + slope[:-1]) * np.diff(u))])
@@ -143,6 +145,12 @@ def smooth_conjugate(surface: Surface, curve: SurfaceCurve, bandwidth: float | N
         delta = _anchored_offset(u, slope, e, check_positive(anchor, "anchor") * h)
     c = c + delta[:, None] * N
     t = np.gradient(c, u, axis=0, edge_order=order)
+    if anchor is not None and k >= 5:
+        # the slope the anchor leaves (smooth, over the anchor length) tilts the planes
+        # about B so that n·c′ ≈ 0 and the rulings n × n′ stay on the centre
+        lam = local_polynomial(u, _dot(t, N)[:, None], h, degree=2)[0][:, 0]
+        tu = _unit(t)
+        N = _unit(N - lam[:, None] * tu)
     t = _unit(t - _dot(t, N)[:, None] * N)
     N1 = np.gradient(N, u, axis=0, edge_order=order)
     r = np.cross(N, N1)
