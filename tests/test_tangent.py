@@ -211,3 +211,24 @@ def test_an_anchored_centre_stays_on_a_jittered_cylinder(jcyl):
     assert np.degrees(np.arccos(np.abs(t.rulings[:, 2]).min())) < 2.0
     assert t.meta["abs_gaussian_max"] < 1e-6 / R ** 2
     assert np.abs(np.linalg.norm(t.center[:, :2], axis=1) - R).max() < 1.0
+
+
+def test_a_seam_curve_that_ends_early_does_not_stretch_the_panel(jcyl):
+    """Along the circle z = 0 of the cylinder the rulings are the generators; the
+    neighbour circle z = 60 covers only φ < 0. Beyond its end the rulings reach no seam
+    and are trimmed at the nominal half width 50 (not held at the seam's 60)."""
+    def arc(z, phi):
+        p = np.stack([R * np.cos(phi), R * np.sin(phi), np.full_like(phi, z)], 1)
+        T = np.stack([-np.sin(phi), np.cos(phi), 0 * phi], 1)
+        N = np.stack([np.cos(phi), np.sin(phi), 0 * phi], 1)
+        return _on(jcyl, p, T, N)
+
+    c0 = arc(0.0, np.linspace(-0.6, 0.6, 61))
+    c1 = arc(60.0, np.linspace(-0.6, -0.05, 28))
+    (t,) = S.tangent_developable(jcyl, [c0, c1], width=100.0, optimize=False)
+    phi = np.arctan2(t.center[:, 1], t.center[:, 0])
+    up = np.maximum(t.left[:, 2], t.right[:, 2])  # the side of c1 (z > 0)
+    # reached (well inside c1's span): on c1, within the jittered mesh's 1 mm
+    assert np.allclose(up[(phi > -0.5) & (phi < -0.15)], 60.0, atol=1.0)
+    # beyond c1's end (φ > 0.1, a ruling spacing past it): half the width
+    assert np.allclose(up[phi > 0.1], 50.0, atol=1.0)
