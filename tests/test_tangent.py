@@ -215,20 +215,24 @@ def test_an_anchored_centre_stays_on_a_jittered_cylinder(jcyl):
 
 def test_a_seam_curve_that_ends_early_does_not_stretch_the_panel(jcyl):
     """Along the circle z = 0 of the cylinder the rulings are the generators; the
-    neighbour circle z = 60 covers only φ < 0. Beyond its end the rulings reach no seam
-    and are trimmed at the nominal half width 50 (not held at the seam's 60)."""
+    neighbour curve covers only φ < 0, drifting from z = 40 to 80 there. Beyond its end
+    the rulings reach no seam: they are trimmed at the seam's median distance 60 (more
+    than half the width 100), not held at its last trim 80."""
     def arc(z, phi):
-        p = np.stack([R * np.cos(phi), R * np.sin(phi), np.full_like(phi, z)], 1)
+        p = np.stack([R * np.cos(phi), R * np.sin(phi), z], 1)
         T = np.stack([-np.sin(phi), np.cos(phi), 0 * phi], 1)
         N = np.stack([np.cos(phi), np.sin(phi), 0 * phi], 1)
         return _on(jcyl, p, T, N)
 
-    c0 = arc(0.0, np.linspace(-0.6, 0.6, 61))
-    c1 = arc(60.0, np.linspace(-0.6, -0.05, 28))
+    phi0 = np.linspace(-0.6, 0.6, 61)
+    phi1 = np.linspace(-0.6, -0.05, 28)
+    z1 = 40.0 + 40.0 * (phi1 + 0.6) / 0.55
+    c0, c1 = arc(0 * phi0, phi0), arc(z1, phi1)
     (t,) = S.tangent_developable(jcyl, [c0, c1], width=100.0, optimize=False)
     phi = np.arctan2(t.center[:, 1], t.center[:, 0])
     up = np.maximum(t.left[:, 2], t.right[:, 2])  # the side of c1 (z > 0)
-    # reached (well inside c1's span): on c1, within the jittered mesh's 1 mm
-    assert np.allclose(up[(phi > -0.5) & (phi < -0.15)], 60.0, atol=1.0)
-    # beyond c1's end (φ > 0.1, a ruling spacing past it): half the width
-    assert np.allclose(up[phi > 0.1], 50.0, atol=1.0)
+    # reached (inside c1's span): on c1, within 1.5 mm (jittered mesh, a 0.15 mm/mm slope)
+    inside = (phi > -0.5) & (phi < -0.15)
+    assert np.allclose(up[inside], np.interp(phi[inside], phi1, z1), atol=1.5)
+    # beyond c1's end (φ > 0.1, a ruling spacing past it): the median distance
+    assert np.allclose(up[phi > 0.1], float(np.median(z1)), atol=1.5)

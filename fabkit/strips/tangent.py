@@ -597,10 +597,12 @@ def _trim(p: NDArray[np.float64], r: NDArray[np.float64], s: NDArray[np.float64]
                 v[sign], has[sign], trim[sign] = _fill(s, vv, ok), ok, "neighbour"
                 if width is not None:
                     # a ruling that does not reach the seam curve (beyond its end, or
-                    # passing far from it) is trimmed no longer than half the nominal
-                    # width: holding on the nearest seam trim ran an edge of a 7 m wide
-                    # panel end 3 m into the next panel (2.4 m overlap on libigl's roof)
-                    v[sign][~ok] = sign * np.minimum(np.abs(v[sign][~ok]), 0.5 * width)
+                    # passing far from it) is trimmed no farther than the seam's median
+                    # distance or half the width: holding on the nearest seam trim ran an
+                    # edge of a 7 m wide panel end 3 m into the next panel (2.4 m overlap
+                    # on libigl's roof)
+                    lim = max(0.5 * width, spacing[sign])
+                    v[sign][~ok] = sign * np.minimum(np.abs(v[sign][~ok]), lim)
                 continue
         has[sign] = np.zeros(k, bool)
         if width is not None:
