@@ -215,9 +215,12 @@ def test_an_anchored_centre_stays_on_a_jittered_cylinder(jcyl):
 
 def test_a_seam_curve_that_ends_early_does_not_stretch_the_panel(jcyl):
     """Along the circle z = 0 of the cylinder the rulings are the generators; the
-    neighbour curve covers only φ < 0, drifting from z = 40 to 80 there. Beyond its end
-    the rulings reach no seam: they are trimmed at the seam's median distance 60 (more
-    than half the width 100), not held at its last trim 80."""
+    neighbour curve covers only φ < 0, drifting from z = 20 to 100 there. Beyond its end
+    the rulings reach no seam: they are trimmed at CLIP_UNREACHED (1.5) × the seam's
+    median distance 60 (more than half the width 100) = 90, not held at its last trim
+    100."""
+    from fabkit.strips.tangent import CLIP_UNREACHED
+
     def arc(z, phi):
         p = np.stack([R * np.cos(phi), R * np.sin(phi), z], 1)
         T = np.stack([-np.sin(phi), np.cos(phi), 0 * phi], 1)
@@ -226,13 +229,13 @@ def test_a_seam_curve_that_ends_early_does_not_stretch_the_panel(jcyl):
 
     phi0 = np.linspace(-0.6, 0.6, 61)
     phi1 = np.linspace(-0.6, -0.05, 28)
-    z1 = 40.0 + 40.0 * (phi1 + 0.6) / 0.55
+    z1 = 20.0 + 80.0 * (phi1 + 0.6) / 0.55
     c0, c1 = arc(0 * phi0, phi0), arc(z1, phi1)
     (t,) = S.tangent_developable(jcyl, [c0, c1], width=100.0, optimize=False)
     phi = np.arctan2(t.center[:, 1], t.center[:, 0])
     up = np.maximum(t.left[:, 2], t.right[:, 2])  # the side of c1 (z > 0)
-    # reached (inside c1's span): on c1, within 1.5 mm (jittered mesh, a 0.15 mm/mm slope)
+    # reached (inside c1's span): on c1, within 1.5 mm (jittered mesh, a 0.3 mm/mm slope)
     inside = (phi > -0.5) & (phi < -0.15)
     assert np.allclose(up[inside], np.interp(phi[inside], phi1, z1), atol=1.5)
-    # beyond c1's end (φ > 0.1, a ruling spacing past it): the median distance
-    assert np.allclose(up[phi > 0.1], float(np.median(z1)), atol=1.5)
+    # beyond c1's end (φ > 0.1, a ruling spacing past it): the limit
+    assert np.allclose(up[phi > 0.1], CLIP_UNREACHED * float(np.median(z1)), atol=1.5)

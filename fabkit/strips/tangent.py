@@ -58,6 +58,10 @@ MIN_PIECE_RULINGS = 5
 #: 19's goal of 1e-6).
 UNRESOLVED_K = 1e-7
 
+#: A ruling that reaches no seam curve is trimmed no farther than this times
+#: max(width/2, the seam's median distance) (step 3, :func:`_trim`).
+CLIP_UNREACHED = 1.5
+
 #: Under ``gaps="cut"``, a RuntimeWarning names the curves when more than this share
 #: of the even curves' length (the goals' 1 % of issue 19) is left without panel.
 UNCOVERED_WARN = 0.01
@@ -597,11 +601,12 @@ def _trim(p: NDArray[np.float64], r: NDArray[np.float64], s: NDArray[np.float64]
                 v[sign], has[sign], trim[sign] = _fill(s, vv, ok), ok, "neighbour"
                 if width is not None:
                     # a ruling that does not reach the seam curve (beyond its end, or
-                    # passing far from it) is trimmed no farther than the seam's median
-                    # distance or half the width: holding on the nearest seam trim ran an
-                    # edge of a 7 m wide panel end 3 m into the next panel (2.4 m overlap
-                    # on libigl's roof)
-                    lim = max(0.5 * width, spacing[sign])
+                    # passing far from it) is trimmed no farther than CLIP_UNREACHED ×
+                    # the seam's median distance or half the width: holding on the
+                    # nearest seam trim ran an edge of a 7 m wide panel end 3 m into the
+                    # next panel (2.4 m overlap on libigl's roof at a 10° threshold); a
+                    # factor 1 also shortened ordinary rulings (gaps 2.1 → 2.9 % at 0.8 m)
+                    lim = CLIP_UNREACHED * max(0.5 * width, spacing[sign])
                     v[sign][~ok] = sign * np.minimum(np.abs(v[sign][~ok]), lim)
                 continue
         has[sign] = np.zeros(k, bool)
