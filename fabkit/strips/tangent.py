@@ -383,7 +383,7 @@ def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: Sur
                            N[a:b]).gaussian_curvature()
                 if conjugate == "smooth":  # (the others are noise-limited: cut all)
                     unresolved[a:b] = np.abs(kc) > UNRESOLVED_K * k_ref
-        v, has, trim = _trim(p, r, s, cs, sides, spacing, width, thr, i)
+        v, has, trim = _trim(p, r, s, cs, sides, spacing, width, thr, i, gaps == "cut")
         sing = np.zeros(k, bool)
         for a, b in runs:
             sing[a:b] = Strip(p[a:b], p[a:b] + v[1.0][a:b, None] * r[a:b],
@@ -412,7 +412,7 @@ def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: Sur
             n_limited = int(np.sum(np.abs(limited - theta_f) > 1e-12))
             theta_f = limited
             r = np.cos(theta_f)[:, None] * T + np.sin(theta_f)[:, None] * B
-            v, has, trim = _trim(p, r, s, cs, sides, spacing, width, thr, i)
+            v, has, trim = _trim(p, r, s, cs, sides, spacing, width, thr, i, gaps == "cut")
     covered = sum(float(s[b - 1] - s[a]) for a, b in runs)
     base: dict[str, Any] = {
         "curve_index": i, "width": width, "threshold": thr, "conjugate": conjugate,
@@ -576,7 +576,7 @@ def _limit_turning(s: NDArray[np.float64], theta: NDArray[np.float64],
 
 def _trim(p: NDArray[np.float64], r: NDArray[np.float64], s: NDArray[np.float64],
           cs: list[Any], sides: dict[float, int], spacing: dict[float, float],
-          width: float | None, thr: float, i: int,
+          width: float | None, thr: float, i: int, clip: bool = True,
           ) -> tuple[dict[float, NDArray[np.float64]], dict[float, NDArray[np.bool_]],
                      dict[float, str]]:
     """Step 3: ruling parameters ``v`` of the trim points on the left (+1) and right (−1).
@@ -599,7 +599,9 @@ def _trim(p: NDArray[np.float64], r: NDArray[np.float64], s: NDArray[np.float64]
                 & ~(at_end & (dist > 1e-3 * np.abs(vv)))
             if ok.any():
                 v[sign], has[sign], trim[sign] = _fill(s, vv, ok), ok, "neighbour"
-                if width is not None:
+                if clip and width is not None:
+                    # (not under gaps="fill": its interpolated fans must span the holes,
+                    # clipped they left gaps of half the width on the roof)
                     # a ruling that does not reach the seam curve (beyond its end, or
                     # passing far from it) is trimmed no farther than CLIP_UNREACHED ×
                     # the seam's median distance or half the width: holding on the
