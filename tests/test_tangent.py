@@ -53,7 +53,9 @@ def _v_curve(surface, psi_end, psi_mid, n=121, half=300.0):
 def test_a_near_asymptotic_stretch_cuts_the_panel_in_two(jcyl):
     thr = math.radians(20.0)
     c, psi, z = _v_curve(jcyl, math.radians(60.0), math.radians(5.0))
-    td = S.tangent_developable(jcyl, [c], width=100.0, threshold=thr)
+    with pytest.warns(RuntimeWarning, match=r"of the even curves' length has no panel.*"
+                      r"along curves 0 \("):
+        td = S.tangent_developable(jcyl, [c], width=100.0, threshold=thr)
     assert len(td) == 2
     assert [t.id for t in td] == ["S0", "S1"]
     cut = td[0].meta["cut"]
@@ -157,3 +159,83 @@ def test_discrete_developable_zeroes_the_measured_curvature_on_a_jittered_parabo
     ii_tr = (2 * a * t[:, 0] * r1[:, 0] + 2 * b * t[:, 1] * r1[:, 1]) / g
     ii_tt = (2 * a * t[:, 0] ** 2 + 2 * b * t[:, 1] ** 2) / g
     assert np.abs(ii_tr / ii_tt).max() < 0.05
+
+
+def test_a_curve_covered_end_to_end_does_not_warn(jcyl):
+    """ψ from 35° to 25°, everywhere above the 20° threshold (and the curve, φ ≤ 0.5
+    rad, on the 1.6 rad wide mesh): one panel over the whole curve, no warning."""
+    import warnings
+
+    c, _, _ = _v_curve(jcyl, math.radians(35.0), math.radians(25.0), n=41, half=200.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        (t,) = S.tangent_developable(jcyl, [c], width=100.0)
+    assert t.meta["cut"]["uncovered_length"] == 0.0
+
+
+def test_anchored_offset_follows_the_slope_and_holds_to_the_target():
+    """_anchored_offset minimises Σ w (δ − e)² + L² Σ Δu (δ′ + σ̄)²: where the target e is
+    the (trapezoid) integral −∫σ both terms vanish and δ = e for any L; with L → 0
+    δ → e; with L large and e = 0, δ′ = −σ̄ and δ has zero weighted mean."""
+    from fabkit.strips.conjugate import _anchored_offset
+
+    rng = np.random.default_rng(4)
+    u = np.cumsum(rng.uniform(0.5, 1.5, 40))
+    sigma = 0.01 * np.sin(u / 3.0) + 0.002
+    e = -np.concatenate([[0.0], np.cumsum(0.5 * (sigma[1:] + sigma[:-1]) * np.diff(u))])
+    for length in (0.1, 3.0, 1e3):
+        assert np.allclose(_anchored_offset(u, sigma, e, length), e, atol=1e-9)
+    other = rng.normal(0.0, 0.05, len(u))
+    assert np.allclose(_anchored_offset(u, sigma, other, 1e-6), other, atol=1e-9)
+    d = _anchored_offset(u, sigma, np.zeros_like(u), 1e4)
+    sb = 0.5 * (sigma[1:] + sigma[:-1])
+    assert np.allclose(np.diff(d) / np.diff(u), -sb, atol=1e-6)
+    wt = np.gradient(u)  # the trapezoid weights up to the end halves
+    wt[0], wt[-1] = 0.5 * (u[1] - u[0]), 0.5 * (u[-1] - u[-2])
+    assert abs(np.sum(wt * d)) < 1e-6 * np.sum(wt) * np.abs(d).max()
+
+
+def test_bad_anchor(jcyl):
+    c, _, _ = _v_curve(jcyl, math.radians(35.0), math.radians(25.0), n=21, half=200.0)
+    with pytest.raises(InvalidInput, match="anchor"):
+        S.tangent_developable(jcyl, [c], width=100.0, anchor=-1.0)
+
+
+def test_an_anchored_centre_stays_on_a_jittered_cylinder(jcyl):
+    """anchor=1 holds the centre line to Φ and tilts the planes by the slope left over:
+    on the cylinder the rulings must stay generators (the unanchored ones are within
+    0.02°; the tilt costs up to 0.9° here, 2° is the bound used above), K = 0, and the
+    centre within 1 mm of the exact cylinder (the facets' sag e²/8R is 0.2–0.3 mm)."""
+    c, _, _ = _v_curve(jcyl, math.radians(35.0), math.radians(25.0), n=41, half=200.0)
+    (t,) = S.tangent_developable(jcyl, [c], width=100.0, anchor=1.0)
+    assert np.degrees(np.arccos(np.abs(t.rulings[:, 2]).min())) < 2.0
+    assert t.meta["abs_gaussian_max"] < 1e-6 / R ** 2
+    assert np.abs(np.linalg.norm(t.center[:, :2], axis=1) - R).max() < 1.0
+
+
+def test_a_seam_curve_that_ends_early_does_not_stretch_the_panel(jcyl):
+    """Along the circle z = 0 of the cylinder the rulings are the generators; the
+    neighbour curve covers only φ < 0, drifting from z = 20 to 100 there. Beyond its end
+    the rulings reach no seam: they are trimmed at CLIP_UNREACHED (1.5) × the seam's
+    median distance 60 (more than half the width 100) = 90, not held at its last trim
+    100."""
+    from fabkit.strips.tangent import CLIP_UNREACHED
+
+    def arc(z, phi):
+        p = np.stack([R * np.cos(phi), R * np.sin(phi), z], 1)
+        T = np.stack([-np.sin(phi), np.cos(phi), 0 * phi], 1)
+        N = np.stack([np.cos(phi), np.sin(phi), 0 * phi], 1)
+        return _on(jcyl, p, T, N)
+
+    phi0 = np.linspace(-0.6, 0.6, 61)
+    phi1 = np.linspace(-0.6, -0.05, 28)
+    z1 = 20.0 + 80.0 * (phi1 + 0.6) / 0.55
+    c0, c1 = arc(0 * phi0, phi0), arc(z1, phi1)
+    (t,) = S.tangent_developable(jcyl, [c0, c1], width=100.0, optimize=False)
+    phi = np.arctan2(t.center[:, 1], t.center[:, 0])
+    up = np.maximum(t.left[:, 2], t.right[:, 2])  # the side of c1 (z > 0)
+    # reached (inside c1's span): on c1, within 1.5 mm (jittered mesh, a 0.3 mm/mm slope)
+    inside = (phi > -0.5) & (phi < -0.15)
+    assert np.allclose(up[inside], np.interp(phi[inside], phi1, z1), atol=1.5)
+    # beyond c1's end (φ > 0.1, a ruling spacing past it): the limit
+    assert np.allclose(up[phi > 0.1], CLIP_UNREACHED * float(np.median(z1)), atol=1.5)

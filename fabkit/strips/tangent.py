@@ -58,6 +58,14 @@ MIN_PIECE_RULINGS = 5
 #: 19's goal of 1e-6).
 UNRESOLVED_K = 1e-7
 
+#: A ruling that reaches no seam curve is trimmed no farther than this times
+#: max(width/2, the seam's median distance) (step 3, :func:`_trim`).
+CLIP_UNREACHED = 1.5
+
+#: Under ``gaps="cut"``, a RuntimeWarning names the curves when more than this share
+#: of the even curves' length (the goals' 1 % of issue 19) is left without panel.
+UNCOVERED_WARN = 0.01
+
 
 def _check_weights(weights: dict[str, float] | None) -> dict[str, float]:
     out = dict(DEFAULT_WEIGHTS)
@@ -73,7 +81,8 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
                         threshold: float = math.radians(20.0), *, conjugate: str = "smooth",
                         optimize: bool | str = True, weights: dict[str, float] | None = None,
                         max_nfev: int = 50, spacing: float | str | None = "auto",
-                        split_at_breakpoints: bool = True, gaps: str = "cut") -> list[Strip]:
+                        split_at_breakpoints: bool = True, gaps: str = "cut",
+                        anchor: float | None = None) -> list[Strip]:
     """Developable panels circumscribed to Φ along the even geodesics (paper 1, §3.1).
 
     The four steps of the paper, for each geodesic ``s_i`` with even ``i``:
@@ -113,7 +122,11 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
     ``meta["deleted_unresolved"]``, :data:`UNRESOLVED_K`), and the holes are reported
     (``meta["cut"]``:
     ``pieces``, their ``spans`` in arc length, ``uncovered_length`` of the curve); a
-    curve whose rulings are all near-tangent gets no panel.
+    curve whose rulings are all near-tangent gets no panel; when more than
+    :data:`UNCOVERED_WARN` of the even curves' length is bare a RuntimeWarning names
+    the curves (on libigl's roof 14.6 % at 1.2 m spacing and still 13.0 % at 0.4 m;
+    a 10° / 5° threshold leaves 11.9 % / 12.9 % and makes rulings fold and panels
+    reach 10 m: the stretches run near-asymptotic).
 
     Beyond the paper: rulings that cross their neighbours inside the trimmed panel
     (``Strip.singular_rulings``) are deleted like the near-tangent ones (up to six
@@ -164,6 +177,10 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
         the panel and starts the next after the hole; ``"fill"`` is the paper's
         interpolation (with the turning-rate limit and, under ``optimize="trim"``, the
         free step 4 for those panels).
+    anchor : float, optional
+        With ``conjugate="smooth"``: hold the panel's centre line to Φ over this many
+        kernel widths (:func:`smooth_conjugate`); default None, the zero-mean integral
+        of the polyline's slope, which drifts off Φ by centimetres on long curves.
 
     Returns
     -------
@@ -214,6 +231,8 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
     if nfev < 1:
         raise InvalidInput(f"max_nfev must be >= 1, got {max_nfev!r}")
     mode = _check_optimize(optimize)
+    if anchor is not None:
+        anchor = check_positive(anchor, "anchor")
     if gaps not in GAPS:
         raise InvalidInput(f"gaps must be one of {', '.join(GAPS)}, got {gaps!r}")
     # |K| scale of the cut (UNRESOLVED_K): the surface's |K|max, for a (nearly)
@@ -230,7 +249,8 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
             hp = max(h, piece.length / MAX_AUTO_RULINGS) if (h is not None and auto) else h
             guide = resample_for_panels(surface, piece, hp) if hp is not None else piece
             for st, plan in _tangent_developable_one(surface, cs, i, guide, w, thr, conjugate,
-                                                     mode, wts, nfev, len(out), gaps, k_ref):
+                                                     mode, wts, nfev, len(out), gaps, k_ref,
+                                                     anchor):
                 st.meta["piece"] = j
                 out.append(st)
                 plans.append(plan)
@@ -240,6 +260,8 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
             f"conjugate to the tangent lie within {math.degrees(thr):.3g}° of it (near-asymptotic "
             "directions) or fold; use method 'binormal', a smaller threshold, or gaps='fill'",
             kind="curves")
+    if gaps == "cut":
+        _warn_uncovered(cs, out, thr, surface.units)
     if mode == "trim":
         trims, report = optimise_trims(plans, wts, nfev)
         out = [_retrimmed(surface, st, pl, v, report) for st, pl, v in zip(out, plans, trims)]
@@ -247,6 +269,34 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
         st.meta.pop("_has", None)
         st.meta.pop("_nb", None)
     return out
+
+
+def _warn_uncovered(cs: list[Any], out: list[Strip], thr: float, units: str) -> None:
+    """A RuntimeWarning when the cut holes leave more than :data:`UNCOVERED_WARN` of the
+    even curves' length without panel (the band around them is bare)."""
+    lengths = {i: float(cs[i].length) for i in range(0, len(cs), 2)}
+    covered = dict.fromkeys(lengths, 0.0)
+    for st in out:
+        cut = st.meta["cut"]
+        a, b = cut["spans"][cut["index"]]
+        covered[st.meta["curve_index"]] += b - a
+    bare = {i: max(lengths[i] - covered[i], 0.0) for i in lengths}
+    total = sum(lengths.values())
+    miss = sum(bare.values())
+    if total <= 0 or miss <= UNCOVERED_WARN * total:
+        return
+    worst = sorted((i for i in bare if bare[i] > UNCOVERED_WARN * lengths[i]),
+                   key=lambda i: -bare[i])
+    names = ", ".join(f"{i} ({bare[i]:.3g} of {lengths[i]:.3g})" for i in worst[:6])
+    more = f" and {len(worst) - 6} more" if len(worst) > 6 else ""
+    warnings.warn(
+        f"tangent developable: {miss:.3g} {units} ({100 * miss / total:.1f} %) of the even "
+        f"curves' length has no panel, so the band around it is bare: along curves {names}"
+        f"{more} the conjugate rulings lie within {math.degrees(thr):.3g}° of the tangent "
+        "(near-asymptotic) or fold (meta['cut']); neither narrower panels nor a smaller "
+        "threshold close such stretches; use method 'binormal', a pattern running in another "
+        "direction there, or gaps='fill' (not developable there)", RuntimeWarning,
+        stacklevel=3)
 
 
 def _check_optimize(optimize: Any) -> str | None:
@@ -264,7 +314,7 @@ def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: Sur
                              width: float | None, thr: float, conjugate: str,
                              optimize: str | None, weights: dict[str, float], max_nfev: int,
                              first_id: int, gaps: str, k_ref: float,
-                             ) -> list[tuple[Strip, TrimPlan]]:
+                             anchor: float | None = None) -> list[tuple[Strip, TrimPlan]]:
     sid = f"S{first_id}"
     T, N, B = _frame(curve)
     p = np.asarray(curve.points, dtype=np.float64)
@@ -274,7 +324,7 @@ def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: Sur
     if conjugate == "smooth" and k >= 3:
         # the panel is tangent to the smoothed planes along the smoothed curve, which
         # lies on each ruling: developable by construction (see smooth_conjugate)
-        p, T, N, r, defined = smooth_conjugate(surface, curve)
+        p, T, N, r, defined = smooth_conjugate(surface, curve, anchor=anchor)
         B = np.cross(T, N)
     else:
         r, defined = conjugate_rulings(surface, curve, conjugate)
@@ -333,7 +383,7 @@ def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: Sur
                            N[a:b]).gaussian_curvature()
                 if conjugate == "smooth":  # (the others are noise-limited: cut all)
                     unresolved[a:b] = np.abs(kc) > UNRESOLVED_K * k_ref
-        v, has, trim = _trim(p, r, s, cs, sides, spacing, width, thr, i)
+        v, has, trim = _trim(p, r, s, cs, sides, spacing, width, thr, i, gaps == "cut")
         sing = np.zeros(k, bool)
         for a, b in runs:
             sing[a:b] = Strip(p[a:b], p[a:b] + v[1.0][a:b, None] * r[a:b],
@@ -362,7 +412,7 @@ def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: Sur
             n_limited = int(np.sum(np.abs(limited - theta_f) > 1e-12))
             theta_f = limited
             r = np.cos(theta_f)[:, None] * T + np.sin(theta_f)[:, None] * B
-            v, has, trim = _trim(p, r, s, cs, sides, spacing, width, thr, i)
+            v, has, trim = _trim(p, r, s, cs, sides, spacing, width, thr, i, gaps == "cut")
     covered = sum(float(s[b - 1] - s[a]) for a, b in runs)
     base: dict[str, Any] = {
         "curve_index": i, "width": width, "threshold": thr, "conjugate": conjugate,
@@ -526,7 +576,7 @@ def _limit_turning(s: NDArray[np.float64], theta: NDArray[np.float64],
 
 def _trim(p: NDArray[np.float64], r: NDArray[np.float64], s: NDArray[np.float64],
           cs: list[Any], sides: dict[float, int], spacing: dict[float, float],
-          width: float | None, thr: float, i: int,
+          width: float | None, thr: float, i: int, clip: bool = True,
           ) -> tuple[dict[float, NDArray[np.float64]], dict[float, NDArray[np.bool_]],
                      dict[float, str]]:
     """Step 3: ruling parameters ``v`` of the trim points on the left (+1) and right (−1).
@@ -549,6 +599,17 @@ def _trim(p: NDArray[np.float64], r: NDArray[np.float64], s: NDArray[np.float64]
                 & ~(at_end & (dist > 1e-3 * np.abs(vv)))
             if ok.any():
                 v[sign], has[sign], trim[sign] = _fill(s, vv, ok), ok, "neighbour"
+                if clip and width is not None:
+                    # (not under gaps="fill": its interpolated fans must span the holes,
+                    # clipped they left gaps of half the width on the roof)
+                    # a ruling that does not reach the seam curve (beyond its end, or
+                    # passing far from it) is trimmed no farther than CLIP_UNREACHED ×
+                    # the seam's median distance or half the width: holding on the
+                    # nearest seam trim ran an edge of a 7 m wide panel end 3 m into the
+                    # next panel (2.4 m overlap on libigl's roof at a 10° threshold); a
+                    # factor 1 also shortened ordinary rulings (gaps 2.1 → 2.9 % at 0.8 m)
+                    lim = CLIP_UNREACHED * max(0.5 * width, spacing[sign])
+                    v[sign][~ok] = sign * np.minimum(np.abs(v[sign][~ok]), lim)
                 continue
         has[sign] = np.zeros(k, bool)
         if width is not None:
