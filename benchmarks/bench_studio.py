@@ -78,23 +78,59 @@ def bench_solver(N: int, updates: int, follow: bool) -> tuple[dict[str, float], 
     return t, float(np.abs(s.residual()).max())
 
 
-def bench_session(N: int, updates: int, before: bool = False
+#: the studio update variants measured in the same run: name -> settings (module
+#: attribute -> value, set for the run and restored after)
+VARIANTS: dict[str, dict[str, object]] = {
+    "before #23 (1e-6 Eq. 9, no prediction)": {
+        "fabkit.studio.session.DRAG_NORMAL_ATOL": 0.0,
+        "fabkit.studio.session.DRAG_PREDICT": False,
+        "fabkit.origami.design_linalg.CHOLESKY": False},
+    "SuperLU refactorisations (today's path)": {
+        "fabkit.origami.design_linalg.CHOLESKY": False},
+    "supernodal Cholesky refactorisations": {
+        "fabkit.origami.design_linalg.CHOLESKY": True},
+    "Cholesky, refactor when PCG needs 3 iterations": {
+        "fabkit.origami.design_linalg.CHOLESKY": True,
+        "fabkit.origami.design_linalg.PCG_REFACTOR": 3},
+    "Cholesky, a fresh factor per update (chord)": {
+        "fabkit.origami.design_linalg.CHOLESKY": True,
+        "fabkit.studio.session.DRAG_REFACTOR": True},
+    "Cholesky, fresh factor per update, tol 1e-9": {
+        "fabkit.origami.design_linalg.CHOLESKY": True,
+        "fabkit.studio.session.DRAG_REFACTOR": True,
+        "fabkit.studio.session.DRAG_TOL": 1e-9},
+}
+
+
+def _apply(settings: dict[str, object]) -> dict[str, object]:
+    """Set ``module.attr`` values; returns the old ones (missing attributes skipped)."""
+    import importlib
+    old: dict[str, object] = {}
+    for key, val in settings.items():
+        mod, attr = key.rsplit(".", 1)
+        try:
+            m = importlib.import_module(mod)
+        except ImportError:
+            continue
+        if hasattr(m, attr):
+            old[key] = getattr(m, attr)
+            setattr(m, attr, val)
+    return old
+
+
+def bench_session(N: int, updates: int, settings: dict[str, object] | None = None
                   ) -> tuple[dict[str, float], float] | None:
-    """The studio's drag update and the JSON the page gets back (``before``: the
-    Eq. 9 tolerance of the update before issue #23)."""
+    """The studio's drag update and the JSON the page gets back, with ``settings``
+    (see :data:`VARIANTS`) in force."""
     import json
-    m, X = _mesh(N)
+    old = _apply(settings or {})
     try:
-        import fabkit.studio.session as ss
-        s = ss.StudioSession(m.with_coords(X))
-    except ImportError:  # an older fabkit (benchmarking the solver before the studio)
-        return None
-    saved = getattr(ss, "DRAG_NORMAL_ATOL", None)
-    saved_p = getattr(ss, "DRAG_PREDICT", None)
-    if before:
-        ss.DRAG_NORMAL_ATOL = 0.0  # type: ignore[attr-defined]  # the solver's 1e-6
-        ss.DRAG_PREDICT = False  # type: ignore[attr-defined]
-    try:
+        m, X = _mesh(N)
+        try:
+            import fabkit.studio.session as ss
+            s = ss.StudioSession(m.with_coords(X))
+        except ImportError:  # an older fabkit (benchmarking the solver before the studio)
+            return None
         k = (N // 2) * (N + 1) + N // 2
         x0 = np.array(s.solver.X[k])
         step = 0.0005 * s.diagonal * _direction()
@@ -105,10 +141,7 @@ def bench_session(N: int, updates: int, before: bool = False
             json.dumps(s.state(full=False, encoding="f32"))
         t = _time(update, updates)
     finally:
-        if saved is not None:
-            ss.DRAG_NORMAL_ATOL = saved  # type: ignore[attr-defined]
-        if saved_p is not None:
-            ss.DRAG_PREDICT = saved_p  # type: ignore[attr-defined]
+        _apply(old)
     return t, float(s.state(full=False)["residual"])
 
 
@@ -155,6 +188,8 @@ def profile_session(N: int, updates: int) -> dict[str, float] | None:
     t_adv, _ = cum("_advance")
     t_fact, _ = cum("__init__", "design_linalg")  # _NormalFactor (+ its trivial wrappers)
     t_lu, n_lu = cum("<method 'solve' of 'SuperLU' objects>", "")
+    t_ch, n_ch = cum("solve", "design_cholesky")
+    t_lu, n_lu = t_lu + t_ch, n_lu + n_ch
     t_val, n_val = cum("_values")
     t_state, _ = cum("state", "studio")
     t_dump, _ = cum("dumps", "json")
@@ -263,25 +298,25 @@ def main() -> None:
                            ("DesignSolver follow (least-norm tracking)",
                             bench_solver(N, a.updates, True))]:
         rows.append((name, t, res))
-    for before in (True, False):
-        sess = bench_session(N, a.updates, before)
+    for name, settings in VARIANTS.items():
+        sess = bench_session(N, a.updates, settings)
         if sess is not None:
-            rows.append((("studio update, before #23" if before else "studio update")
-                         + " (+JSON)", *sess))
+            rows.append((f"studio: {name}", *sess))
     web = None if a.no_http else bench_http(N, a.updates)
     if web is not None:
         rows.append(("POST /api/drag (server cpu; wall at client)", *web))
     dense = None if a.no_dense else bench_dense(N)
-    print(f"{'update':44s} {'ms wall':>8s} {'ms cpu':>8s} {'upd/s cpu':>9s} {'|c|':>9s}"
+    head = "update (studio rows: StudioSession.drag + JSON)"
+    print(f"{head:50s} {'ms wall':>8s} {'ms cpu':>8s} {'upd/s cpu':>9s} {'|c|':>9s}"
           + ("  vs dense pinv (cpu)" if dense else ""))
     for name, t, res in rows:
-        line = (f"{name:44s} {1e3 * t['wall']:8.1f} {1e3 * t['cpu']:8.1f} "
+        line = (f"{name:50s} {1e3 * t['wall']:8.1f} {1e3 * t['cpu']:8.1f} "
                 f"{1.0 / max(t['cpu'], 1e-9):9.1f} {res:9.1e}")
         if dense:
             line += f"  {dense['cpu'] / max(t['cpu'], 1e-9):8.1f}× faster"
         print(line)
     if dense:
-        print(f"{'dense pinv peer (one update)':44s} {1e3 * dense['wall']:8.1f} "
+        print(f"{'dense pinv peer (one update)':50s} {1e3 * dense['wall']:8.1f} "
               f"{1e3 * dense['cpu']:8.1f} {1.0 / dense['cpu']:9.2f} {dense['residual']:9.1e}")
     prof = profile_session(N, a.updates)
     if prof is not None:
@@ -299,7 +334,7 @@ def main() -> None:
         print(f"  light state + JSON of the reply (f32 vertices)   {prof['json']:6.1f} ms")
     step = rows[0][1]["cpu"]
     print("studio update / DesignSolver.step (cpu, same run): " + ", ".join(
-        f"{name.split(' (')[0]} {t['cpu'] / step:.2f}" for name, t, _ in rows[2:]))
+        f"{name} {t['cpu'] / step:.2f}" for name, t, _ in rows[2:]))
     print("goal: >= 30 updates/s (<= 33 ms) at 32×32 end to end; the step row moves the "
           "vertex by its Eq. 9 share of the cursor move only (~4 % here), the studio rows by "
           "the whole cursor move")

@@ -159,13 +159,17 @@ def test_refactorisation_in_the_first_order_is_the_same_factor() -> None:
     assert s._pattern is not None and s._pattern.matches(J2)
     again = s._new_factor(J2, s._transpose(J2))    # numeric only, in the first order
     assert type(first.lu).__name__ == "SuperLU" and type(again.lu).__name__ == "_PermutedLU"
-    assert again.lu.lu.L.nnz + again.lu.lu.U.nnz == first.lu.L.nnz + first.lu.U.nnz
+    # the refactorisation is the supernodal Cholesky (design_linalg.CHOLESKY) of the
+    # same order: its L has the structure of the first LU's L (no pivoting, the
+    # pattern is symmetric)
+    assert type(again.lu.lu).__name__ == "SupernodalFactor"
+    assert again.lu.lu.pattern.nnz_l == first.lu.L.nnz
     b = np.random.default_rng(3).standard_normal(J.shape[0])
     for Jk, f in ((J, first), (J2, again)):
         A = (Jk @ Jk.T).toarray()
         y = f.lu.solve(b)
-        # the factor is of A + εI (ε y exactly) and an LU is backward stable
-        # (n·ulp·|A|·|y|, n the order); 2× margin
+        # the factor is of A + εI (ε y exactly) and LU / Cholesky are backward
+        # stable (n·ulp·|A|·|y|, n the order); 2× margin
         ny = np.linalg.norm(y)
         bound = 2.0 * (f.eps + len(b) * 2.2e-16 * np.linalg.norm(A, 2)) * ny
         assert np.linalg.norm(A @ y - b) <= bound
@@ -198,3 +202,55 @@ def test_normal_pattern_is_the_structure_not_the_values() -> None:
     got = sp.csr_matrix((vals, pat.a_indices, pat.a_indptr), shape=(J.shape[0],) * 2)
     want = (Jr @ Jr.T).toarray()
     np.testing.assert_allclose(got.toarray(), want, rtol=0, atol=1e-13 * np.abs(want).max())
+
+
+def test_supernodal_cholesky_solves_and_refuses_an_indefinite_matrix() -> None:
+    """The compiled supernodal Cholesky of a fixed pattern (#23) against dense solves.
+
+    A 2-D grid Laplacian with 3 unknowns per node coupled to the 8 neighbours (the
+    fill of J Jᵀ: wide supernodes through BLAS, narrow ones through loops) plus a
+    random SPD perturbation of its values, in RCM order; the solve must meet the
+    backward-stable bound of a Cholesky (n·ulp·|A|·|y|, 2× margin), two right-hand
+    sides at once as well. Flipping the sign of one diagonal entry makes the matrix
+    indefinite: ``factor`` returns None (the caller then uses LU).
+    """
+    pytest.importorskip("numba")
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+    from fabkit.origami.design_cholesky import SupernodalPattern, supernodal_kernels
+    kern = supernodal_kernels()
+    assert kern is not None
+    g = 12
+    i, j = np.meshgrid(np.arange(g), np.arange(g), indexing="ij")
+    node = (i * g + j).ravel()
+    pairs = []
+    for di in (-1, 0, 1):
+        for dj in (-1, 0, 1):
+            ok = ((i + di >= 0) & (i + di < g) & (j + dj >= 0) & (j + dj < g)).ravel()
+            pairs.append(np.stack([node[ok], ((i + di) * g + (j + dj)).ravel()[ok]], 1))
+    P = np.concatenate(pairs)
+    rows = (3 * P[:, 0, None] + np.arange(3)).repeat(3, 1).ravel()
+    cols = np.tile(3 * P[:, 1, None] + np.arange(3), (1, 3)).ravel()
+    rng = np.random.default_rng(11)
+    n = 3 * g * g
+    B = sp.csr_matrix((rng.standard_normal(len(rows)), (rows, cols)), shape=(n, n))
+    A = (B @ B.T + sp.identity(n) * 1e-3).tocsr()  # SPD, the pattern of B Bᵀ
+    q = reverse_cuthill_mckee(A, symmetric_mode=True)
+    Ap = A[q][:, q].tocsc()
+    Ap.sort_indices()
+    pat = SupernodalPattern(Ap.indptr, Ap.indices, kern)
+    assert pat.width >= 8  # the BLAS path is exercised
+    f = pat.factor(Ap.data)
+    assert f is not None
+    Ad = Ap.toarray()
+    b = rng.standard_normal((n, 2))
+    y = f.solve(b)
+    for k in range(2):
+        bound = 2.0 * n * 2.2e-16 * np.linalg.norm(Ad, 2) * np.linalg.norm(y[:, k])
+        assert np.linalg.norm(Ad @ y[:, k] - b[:, k]) <= bound
+    np.testing.assert_allclose(f.solve(b[:, 0]), y[:, 0], rtol=0, atol=0)
+    bad = Ap.copy()
+    d = np.nonzero(bad.indices == np.repeat(np.arange(n), np.diff(bad.indptr)))[0]
+    bad.data[d[n // 2]] *= -1.0
+    assert pat.factor(bad.data) is None

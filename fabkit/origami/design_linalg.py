@@ -23,6 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 from fabkit._util.arrays import as_float_array
 from fabkit.errors import SolverError
 from fabkit.origami._design_kernels import normal_kernel
+from fabkit.origami.design_cholesky import SupernodalPattern, supernodal_kernels
 from fabkit.origami.design_constraints import DesignConstraints
 from fabkit.origami.topology import DesignTopology
 
@@ -41,6 +42,11 @@ NORMAL_ATOL = 1e-6
 PCG_MAX = 30
 #: CG iterations on one solve after which the next step refactorises.
 PCG_REFACTOR = 6
+#: Refactorisations of a known pattern by the compiled supernodal Cholesky
+#: (:mod:`fabkit.origami.design_cholesky`; about half SuperLU's time on a 32×32
+#: Miura, benchmarks/bench_studio.py) instead of SuperLU's LU; False: SuperLU (the
+#: benchmark's reference in the same run). Without numba SuperLU is used either way.
+CHOLESKY = True
 
 
 class _NormalPattern:
@@ -73,6 +79,7 @@ class _NormalPattern:
         self.perm = np.zeros(0, dtype=np.int64)
         self.p_indptr = self.p_indices = np.zeros(0, dtype=np.int32)
         self.p_diag = np.zeros(0, dtype=np.int64)
+        self.chol: SupernodalPattern | None = None
 
     def matches(self, J: sp.csr_matrix) -> bool:
         """Whether ``J`` has the structure this pattern was made for."""
@@ -99,10 +106,12 @@ class _NormalPattern:
         self.p_indptr, self.p_indices = P.indptr, P.indices
         cols = np.repeat(np.arange(n), np.diff(P.indptr))
         self.p_diag = np.nonzero(P.indices == cols)[0]
+        kern = supernodal_kernels() if CHOLESKY else None
+        self.chol = None if kern is None else SupernodalPattern(P.indptr, P.indices, kern)
 
 
 class _PermutedLU:
-    """``solve(b)`` of ``A y = b`` from the LU of ``P A Pᵀ`` (``q`` the order)."""
+    """``solve(b)`` of ``A y = b`` from the LU (or Cholesky) of ``P A Pᵀ`` (``q`` the order)."""
 
     def __init__(self, lu: Any, q: NDArray[np.int64]) -> None:
         self.lu, self.q = lu, q
@@ -156,6 +165,11 @@ class _NormalFactor:
         self.scale = max(scale, 1e-300)
         self.eps = regularization * self.scale
         data[pat.p_diag] += self.eps
+        if pat.chol is not None and CHOLESKY:
+            chol = pat.chol.factor(data)
+            if chol is not None:  # else not numerically SPD (a rank-deficient J): LU
+                self.lu = _PermutedLU(chol, pat.q)
+                return
         n = len(pat.p_indptr) - 1
         Ap = sp.csc_matrix((data, pat.p_indices, pat.p_indptr), shape=(n, n))
         self.lu = _PermutedLU(self._splu(Ap, "NATURAL"), pat.q)

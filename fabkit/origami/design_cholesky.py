@@ -1,0 +1,309 @@
+"""Supernodal Cholesky of ``J Jᵀ + εI`` for a fixed sparsity pattern (compiled).
+
+The normal matrix of the design solves (:mod:`fabkit.origami.design_linalg`) keeps
+its structure through a drag; only its values change. :class:`SupernodalPattern`
+does the symbolic work once for the ordered pattern ``P A Pᵀ`` (the elimination
+tree and the column structure of ``L`` by row subtrees, Liu 1990 / Davis, *Direct
+Methods for Sparse Linear Systems* §4; the fundamental supernodes — runs of
+columns with nested identical structure — and, per supernode, the list of
+earlier supernodes that update it); :meth:`SupernodalPattern.factor` is then a
+numeric left-looking supernodal factorisation: each supernode's block (its rows
+× its columns, dense, row-major) is assembled from ``A``, updated by the blocks
+of its descendants (a dense product ``L_d[rows ≥ f] L_d[rows in s]ᵀ`` through
+BLAS for wide ones, scattered by the row map), then factorised (dense Cholesky of
+the diagonal block, triangular solve of the rows below). Compared with SuperLU's
+LU of the same ordered matrix it does half the arithmetic, no pivoting, keeps one
+triangle, and most of its arithmetic is in a few dense blocks.
+
+The kernels are numba-compiled (``fabkit._util.jit``); without numba
+:func:`supernodal_kernels` returns None and the caller keeps SuperLU.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from fabkit._util.jit import njit_or_none
+
+__all__ = ["SupernodalFactor", "SupernodalPattern", "supernodal_kernels"]
+
+#: Supernodes at least this wide go through BLAS (dense product, LAPACK Cholesky);
+#: narrower ones through plain loops (a BLAS call costs more than their arithmetic).
+_WIDE = 8
+
+
+def supernodal_kernels() -> tuple[Any, Any, Any] | None:
+    """The jitted (symbolic, numeric, solve) kernels, or None without numba."""
+    ks = (njit_or_none(_symbolic), njit_or_none(_numeric), njit_or_none(_solve))
+    return None if any(k is None for k in ks) else ks  # type: ignore[return-value]
+
+
+def _symbolic(ap: NDArray[np.int64], ai: NDArray[np.int64], n: int
+              ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:  # pragma: no cover
+    """Column structure of the Cholesky factor of the symmetric pattern ``(ap, ai)`` (CSC).
+
+    Returns ``(lp, li)``: column ``j`` of ``L`` has rows ``li[lp[j]:lp[j+1]]``, ascending,
+    the first being ``j``. Elimination tree by path compression, then row ``k``'s
+    structure is the union of the tree paths from the entries of ``A[:k, k]`` to ``k``.
+    """
+    parent = np.full(n, -1, np.int64)
+    anc = np.full(n, -1, np.int64)
+    for k in range(n):
+        for p in range(ap[k], ap[k + 1]):
+            i = ai[p]
+            while i != -1 and i < k:
+                inext = anc[i]
+                anc[i] = k
+                if inext == -1:
+                    parent[i] = k
+                i = inext
+    flag = np.full(n, -1, np.int64)
+    cnt = np.ones(n, np.int64)
+    for k in range(n):
+        flag[k] = k
+        for p in range(ap[k], ap[k + 1]):
+            i = ai[p]
+            while i < k and flag[i] != k:
+                flag[i] = k
+                cnt[i] += 1
+                i = parent[i]
+    lp = np.zeros(n + 1, np.int64)
+    for j in range(n):
+        lp[j + 1] = lp[j] + cnt[j]
+    li = np.empty(lp[n], np.int64)
+    nxt = lp[:-1].copy()
+    for j in range(n):
+        li[nxt[j]] = j
+        nxt[j] += 1
+    flag[:] = -1
+    for k in range(n):  # rows in increasing k: each column's rows come out sorted
+        flag[k] = k
+        for p in range(ap[k], ap[k + 1]):
+            i = ai[p]
+            while i < k and flag[i] != k:
+                flag[i] = k
+                li[nxt[i]] = k
+                nxt[i] += 1
+                i = parent[i]
+    return lp, li
+
+
+def _numeric(ap: NDArray[np.int64], ai: NDArray[np.int64], ax: NDArray[np.float64],
+             sf: NDArray[np.int64], rp: NDArray[np.int64], ri: NDArray[np.int64],
+             off: NDArray[np.int64], up: NDArray[np.int64], U: NDArray[np.int64],
+             lx: NDArray[np.float64], rel: NDArray[np.int64], wide: int) -> int:  # pragma: no cover
+    """Left-looking supernodal Cholesky of ``(ap, ai, ax)`` (CSC, full symmetric) into ``lx``.
+
+    Supernode ``s``: columns ``sf[s]:sf[s+1]`` (width ``w``), rows ``ri[rp[s]:rp[s+1]]``
+    (``m`` of them, its own columns first), block ``lx[off[s]:off[s] + m·w]`` row-major.
+    ``U[up[s]:up[s+1]]`` = ``(d, p1, p2)``: supernode ``d`` updates ``s``, its rows
+    ``p1:p2`` fall in ``s``'s columns. ``rel`` (n,) is a work array. Returns −1, or the
+    column whose pivot is not positive (the matrix is not numerically SPD).
+    """
+    ns = sf.shape[0] - 1
+    for s in range(ns):
+        f = sf[s]
+        w = sf[s + 1] - f
+        r0 = rp[s]
+        m = rp[s + 1] - r0
+        o = off[s]
+        for i in range(m):
+            rel[ri[r0 + i]] = i
+        for t in range(o, o + m * w):
+            lx[t] = 0.0
+        for c in range(w):
+            j = f + c
+            for p in range(ap[j], ap[j + 1]):
+                i = ai[p]
+                if i >= j:
+                    lx[o + rel[i] * w + c] = ax[p]
+        for u in range(up[s], up[s + 1]):
+            d, p1, p2 = U[u, 0], U[u, 1], U[u, 2]
+            wd = sf[d + 1] - sf[d]
+            rd = rp[d]
+            md = rp[d + 1] - rd
+            od = off[d]
+            if wd >= wide and p2 - p1 >= 4:
+                Ld = lx[od:od + md * wd].reshape(md, wd)
+                C = np.dot(Ld[p1:md], Ld[p1:p2].T)
+                for i in range(p1, md):
+                    bi = o + rel[ri[rd + i]] * w - f
+                    for jj in range(p1, min(i + 1, p2)):
+                        lx[bi + ri[rd + jj]] -= C[i - p1, jj - p1]
+                continue
+            for i in range(p1, md):
+                bi = o + rel[ri[rd + i]] * w - f
+                a0 = od + i * wd
+                for jj in range(p1, min(i + 1, p2)):
+                    b0 = od + jj * wd
+                    acc = 0.0
+                    for k in range(wd):
+                        acc += lx[a0 + k] * lx[b0 + k]
+                    lx[bi + ri[rd + jj]] -= acc
+        if w >= wide:
+            B = lx[o:o + m * w].reshape(m, w)
+            D = np.empty((w, w))
+            for a in range(w):
+                if not B[a, a] > 0.0:
+                    return f + a
+                for b in range(a + 1):
+                    D[a, b] = B[a, b]
+                    D[b, a] = B[a, b]
+            L11 = np.linalg.cholesky(D)
+            for a in range(w):
+                if not L11[a, a] > 0.0:  # NaN: LAPACK found a non-positive pivot
+                    return f + a
+                for b in range(w):
+                    B[a, b] = L11[a, b]
+            if m > w:
+                Xs = np.linalg.solve(L11, np.ascontiguousarray(B[w:m].T))
+                for a in range(m - w):
+                    for b in range(w):
+                        B[w + a, b] = Xs[b, a]
+            continue
+        for c in range(w):
+            cc = o + c * w
+            acc = lx[cc + c]
+            for k in range(c):
+                acc -= lx[cc + k] * lx[cc + k]
+            if not acc > 0.0:
+                return f + c
+            dcc = math.sqrt(acc)
+            lx[cc + c] = dcc
+            for i in range(c + 1, m):
+                ii = o + i * w
+                acc = lx[ii + c]
+                for k in range(c):
+                    acc -= lx[ii + k] * lx[cc + k]
+                lx[ii + c] = acc / dcc
+    return -1
+
+
+def _solve(sf: NDArray[np.int64], rp: NDArray[np.int64], ri: NDArray[np.int64],
+           off: NDArray[np.int64], lx: NDArray[np.float64], x: NDArray[np.float64],
+           tmp: NDArray[np.float64]) -> None:  # pragma: no cover
+    """``x ← (L Lᵀ)⁻¹ x`` in place: forward by supernode (diagonal block, then the rows
+    below as dot products), backward (the rows below gathered into ``tmp``, then the
+    diagonal block). ``tmp`` has at least the widest supernode's width."""
+    ns = sf.shape[0] - 1
+    for s in range(ns):
+        f = sf[s]
+        w = sf[s + 1] - f
+        r0 = rp[s]
+        m = rp[s + 1] - r0
+        o = off[s]
+        for c in range(w):
+            acc = x[f + c]
+            for k in range(c):
+                acc -= lx[o + c * w + k] * x[f + k]
+            x[f + c] = acc / lx[o + c * w + c]
+        for i in range(w, m):
+            acc = 0.0
+            ii = o + i * w
+            for k in range(w):
+                acc += lx[ii + k] * x[f + k]
+            x[ri[r0 + i]] -= acc
+    for s in range(ns - 1, -1, -1):
+        f = sf[s]
+        w = sf[s + 1] - f
+        r0 = rp[s]
+        m = rp[s + 1] - r0
+        o = off[s]
+        for k in range(w):
+            tmp[k] = 0.0
+        for i in range(w, m):
+            xi = x[ri[r0 + i]]
+            ii = o + i * w
+            for k in range(w):
+                tmp[k] += lx[ii + k] * xi
+        for c in range(w - 1, -1, -1):
+            xc = (x[f + c] - tmp[c]) / lx[o + c * w + c]
+            x[f + c] = xc
+            for k in range(c):
+                tmp[k] += lx[o + c * w + k] * xc
+
+
+class SupernodalPattern:
+    """The symbolic supernodal Cholesky of one symmetric CSC pattern (``n × n``).
+
+    Parameters
+    ----------
+    indptr, indices : CSC structure of the full (both triangles) symmetric matrix,
+        diagonal included, in the elimination order (already permuted).
+    kernels : the result of :func:`supernodal_kernels`.
+    """
+
+    def __init__(self, indptr: NDArray[Any], indices: NDArray[Any],
+                 kernels: tuple[Any, Any, Any]) -> None:
+        self.kernels = kernels
+        self.ap = np.ascontiguousarray(indptr, dtype=np.int64)
+        self.ai = np.ascontiguousarray(indices, dtype=np.int64)
+        n = self.n = len(self.ap) - 1
+        lp, li = kernels[0](self.ap, self.ai, n)
+        cnt = np.diff(lp)
+        # fundamental supernodes: j joins j−1 when it is j−1's parent and their
+        # structures nest (|L(:, j−1)| = |L(:, j)| + 1)
+        first_below = li[np.minimum(lp[:-1] + 1, len(li) - 1)]
+        join = np.zeros(n, dtype=bool)
+        join[1:] = (cnt[:-1] > 1) & (first_below[:-1] == np.arange(1, n)) & (
+            cnt[:-1] == cnt[1:] + 1)
+        sf = np.concatenate([np.nonzero(~join)[0], [n]]).astype(np.int64)
+        sw = np.diff(sf)
+        sm = cnt[sf[:-1]]
+        self.sf = sf
+        self.rp = np.concatenate([[0], np.cumsum(sm)]).astype(np.int64)
+        self.ri = np.concatenate([li[lp[f]:lp[f + 1]] for f in sf[:-1]]).astype(np.int64)
+        self.off = np.concatenate([[0], np.cumsum(sm * sw)]).astype(np.int64)
+        owner = np.repeat(np.arange(len(sw)), sw)
+        # who updates whom: supernode d's rows below its columns, in runs per owner
+        ups: list[tuple[int, int, int, int]] = []
+        for d in range(len(sw)):
+            rows = self.ri[self.rp[d]:self.rp[d + 1]]
+            own = owner[rows[sw[d]:]]
+            if own.size == 0:
+                continue
+            cut = np.nonzero(np.diff(own))[0] + 1
+            starts = np.concatenate([[0], cut])
+            ends = np.concatenate([cut, [own.size]])
+            # rows of d in supernode s's columns: the first run of owner s
+            ups.extend((int(own[a]), d, int(a + sw[d]), int(b + sw[d]))
+                       for a, b in zip(starts, ends))
+        ups.sort()
+        U = np.array(ups, dtype=np.int64).reshape(-1, 4)
+        self.up = np.searchsorted(U[:, 0], np.arange(len(sw) + 1)).astype(np.int64)
+        self.U = np.ascontiguousarray(U[:, 1:])
+        self.nnz_l = int(lp[-1])
+        self.rel = np.zeros(n, np.int64)
+        self.width = int(sw.max()) if sw.size else 0
+
+    def factor(self, data: NDArray[np.float64]) -> SupernodalFactor | None:
+        """The numeric factor of the matrix with these ``data`` (CSC order), or None when
+        a pivot is not positive (not numerically SPD: the caller falls back to LU)."""
+        lx = np.empty(self.off[-1])
+        bad = self.kernels[1](self.ap, self.ai, np.ascontiguousarray(data, dtype=np.float64),
+                              self.sf, self.rp, self.ri, self.off, self.up, self.U, lx,
+                              self.rel, _WIDE)
+        if bad >= 0:
+            return None
+        return SupernodalFactor(self, lx)
+
+
+class SupernodalFactor:
+    """``L Lᵀ`` of :class:`SupernodalPattern`; :meth:`solve` of ``(L Lᵀ) y = b``."""
+
+    def __init__(self, pattern: SupernodalPattern, lx: NDArray[np.float64]) -> None:
+        self.pattern, self.lx = pattern, lx
+        self._tmp = np.zeros(max(pattern.width, 1))
+
+    def solve(self, b: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``y`` (n,) or (n, k) for ``b`` of the same shape."""
+        pat = self.pattern
+        y = np.array(b, dtype=np.float64, order="F")
+        cols = [y] if y.ndim == 1 else [y[:, i] for i in range(y.shape[1])]
+        for col in cols:
+            pat.kernels[2](pat.sf, pat.rp, pat.ri, pat.off, self.lx, col, self._tmp)
+        return y
