@@ -10,9 +10,10 @@ then Newton–Raphson back to ``|c|∞ <= 1e-10``. Measured through the public A
   the vertex along (``follow``);
 - ``StudioSession.drag`` + the JSON of the light state the page gets (vertices as
   base64 float32) — the studio's update (projection scaled so the vertex advances by
-  the cursor distance, as the page sends it), in this process; the same with the
-  settings before issue #23 (Eq. 9 solved to a normal error of 1e-6 of the move
-  instead of 1e-3, Newton started without the predicted correction) in the same run;
+  the cursor distance, as the page sends it), in this process, for each of
+  :data:`VARIANTS` (the settings before issue #23; today's path with SuperLU
+  refactorisations and CG on a stale factor; the supernodal Cholesky; a fresh factor
+  per update with chord Newton), interleaved update by update in the same run;
 - a cProfile (CPU time) of the studio update: the Eq. 9 solve and the Newton
   correction, and across both the factorisations of ``J Jᵀ``, the back-substitutions,
   the evaluations of c(x) / J, the JSON; with the counts per update;
@@ -84,20 +85,28 @@ VARIANTS: dict[str, dict[str, object]] = {
     "before #23 (1e-6 Eq. 9, no prediction)": {
         "fabkit.studio.session.DRAG_NORMAL_ATOL": 0.0,
         "fabkit.studio.session.DRAG_PREDICT": False,
-        "fabkit.origami.design_linalg.CHOLESKY": False},
+        "fabkit.origami.design_linalg.CHOLESKY": False,
+        "fabkit.studio.session.DRAG_REFACTOR": False},
     "SuperLU refactorisations (today's path)": {
-        "fabkit.origami.design_linalg.CHOLESKY": False},
+        "fabkit.origami.design_linalg.CHOLESKY": False,
+        "fabkit.studio.session.DRAG_REFACTOR": False,
+        "fabkit.studio.session.DRAG_PREDICT": True},
     "supernodal Cholesky refactorisations": {
-        "fabkit.origami.design_linalg.CHOLESKY": True},
-    "Cholesky, refactor when PCG needs 3 iterations": {
         "fabkit.origami.design_linalg.CHOLESKY": True,
-        "fabkit.origami.design_linalg.PCG_REFACTOR": 3},
-    "Cholesky, a fresh factor per update (chord)": {
+        "fabkit.studio.session.DRAG_REFACTOR": False,
+        "fabkit.studio.session.DRAG_PREDICT": True},
+    "Cholesky, a fresh factor per update, prediction": {
         "fabkit.origami.design_linalg.CHOLESKY": True,
-        "fabkit.studio.session.DRAG_REFACTOR": True},
+        "fabkit.studio.session.DRAG_REFACTOR": True,
+        "fabkit.studio.session.DRAG_PREDICT": True},
+    "Cholesky, fresh factor per update (the default)": {
+        "fabkit.origami.design_linalg.CHOLESKY": True,
+        "fabkit.studio.session.DRAG_REFACTOR": True,
+        "fabkit.studio.session.DRAG_PREDICT": False},
     "Cholesky, fresh factor per update, tol 1e-9": {
         "fabkit.origami.design_linalg.CHOLESKY": True,
         "fabkit.studio.session.DRAG_REFACTOR": True,
+        "fabkit.studio.session.DRAG_PREDICT": False,
         "fabkit.studio.session.DRAG_TOL": 1e-9},
 }
 
@@ -118,31 +127,44 @@ def _apply(settings: dict[str, object]) -> dict[str, object]:
     return old
 
 
-def bench_session(N: int, updates: int, settings: dict[str, object] | None = None
-                  ) -> tuple[dict[str, float], float] | None:
-    """The studio's drag update and the JSON the page gets back, with ``settings``
-    (see :data:`VARIANTS`) in force."""
+def bench_sessions(N: int, updates: int, variants: dict[str, dict[str, object]]
+                   ) -> dict[str, tuple[dict[str, float], float]]:
+    """The studio's drag update and the JSON the page gets back, per variant (its
+    settings in force during its updates, see :data:`VARIANTS`). The variants'
+    sessions drag the same vertex along the same path, one update each in turn, so a
+    change of the machine's load hits all of them alike."""
     import json
-    old = _apply(settings or {})
     try:
-        m, X = _mesh(N)
+        import fabkit.studio.session as ss
+    except ImportError:  # an older fabkit (benchmarking the solver before the studio)
+        return {}
+    k = (N // 2) * (N + 1) + N // 2
+    runs = []
+    for name, settings in variants.items():
+        old = _apply(settings)
         try:
-            import fabkit.studio.session as ss
+            m, X = _mesh(N)
             s = ss.StudioSession(m.with_coords(X))
-        except ImportError:  # an older fabkit (benchmarking the solver before the studio)
-            return None
-        k = (N // 2) * (N + 1) + N // 2
-        x0 = np.array(s.solver.X[k])
-        step = 0.0005 * s.diagonal * _direction()
-        s.drag(k, x0 + step)
-
-        def update(i: int) -> None:
-            s.drag(k, x0 + (i + 2) * step)
-            json.dumps(s.state(full=False, encoding="f32"))
-        t = _time(update, updates)
-    finally:
-        _apply(old)
-    return t, float(s.state(full=False)["residual"])
+            x0 = np.array(s.solver.X[k])
+            step = 0.0005 * s.diagonal * _direction()
+            s.drag(k, x0 + step)  # the first factorisation, not timed
+        finally:
+            _apply(old)
+        runs.append((name, settings, s, x0, step, [], []))
+    for i in range(updates):
+        for _name, settings, s, x0, step, wall, cpu in runs:
+            old = _apply(settings)
+            try:
+                w, c = time.perf_counter(), time.process_time()
+                s.drag(k, x0 + (i + 2) * step)
+                json.dumps(s.state(full=False, encoding="f32"))
+                wall.append(time.perf_counter() - w)
+                cpu.append(time.process_time() - c)
+            finally:
+                _apply(old)
+    return {name: ({"wall": float(np.median(wall)), "cpu": float(np.median(cpu))},
+                   float(s.state(full=False)["residual"]))
+            for name, _st, s, _x0, _step, wall, cpu in runs}
 
 
 def profile_session(N: int, updates: int) -> dict[str, float] | None:
@@ -298,10 +320,8 @@ def main() -> None:
                            ("DesignSolver follow (least-norm tracking)",
                             bench_solver(N, a.updates, True))]:
         rows.append((name, t, res))
-    for name, settings in VARIANTS.items():
-        sess = bench_session(N, a.updates, settings)
-        if sess is not None:
-            rows.append((f"studio: {name}", *sess))
+    for name, (t, res) in bench_sessions(N, a.updates, VARIANTS).items():
+        rows.append((f"studio: {name}", t, res))
     web = None if a.no_http else bench_http(N, a.updates)
     if web is not None:
         rows.append(("POST /api/drag (server cpu; wall at client)", *web))
@@ -320,14 +340,15 @@ def main() -> None:
               f"{1e3 * dense['cpu']:8.1f} {1.0 / dense['cpu']:9.2f} {dense['residual']:9.1e}")
     prof = profile_session(N, a.updates)
     if prof is not None:
-        print(f"\none studio update, cProfile ({prof['total']:.1f} ms cpu per update profiled):")
-        print(f"  Eq. 9 solve (project, PCG on the stale factor)   {prof['project']:6.1f} ms  "
+        print(f"\none studio update (the defaults), cProfile ({prof['total']:.1f} ms cpu per "
+              "update profiled):")
+        print(f"  Eq. 9 solve (project)                            {prof['project']:6.1f} ms  "
               f"({prof['pcg_it']:.1f} PCG iterations)")
         print(f"  Newton correction (_advance, chord iterations)   {prof['newton']:6.1f} ms  "
               f"({prof['newton_it']:.1f} iterations)")
-        print(f"    of both: factorisations of J Jᵀ (SuperLU)      {prof['factor']:6.1f} ms  "
+        print(f"    of both: factorisations of J Jᵀ                {prof['factor']:6.1f} ms  "
               f"({prof['factorizations']:.2f} per update)")
-        print(f"    of both: LU back-substitutions                 {prof['lu_solve']:6.1f} ms  "
+        print(f"    of both: back-substitutions (LU / Cholesky)    {prof['lu_solve']:6.1f} ms  "
               f"({prof['n_lu']:.1f} per update)")
         print(f"    of both: c(x) / Jacobian values (kernel)       {prof['eval']:6.1f} ms  "
               f"({prof['n_eval']:.1f} per update)")

@@ -250,7 +250,13 @@ def test_supernodal_cholesky_solves_and_refuses_an_indefinite_matrix() -> None:
         bound = 2.0 * n * 2.2e-16 * np.linalg.norm(Ad, 2) * np.linalg.norm(y[:, k])
         assert np.linalg.norm(Ad @ y[:, k] - b[:, k]) <= bound
     np.testing.assert_allclose(f.solve(b[:, 0]), y[:, 0], rtol=0, atol=0)
-    bad = Ap.copy()
-    d = np.nonzero(bad.indices == np.repeat(np.arange(n), np.diff(bad.indptr)))[0]
-    bad.data[d[n // 2]] *= -1.0
-    assert pat.factor(bad.data) is None
+    d = np.nonzero(Ap.indices == np.repeat(np.arange(n), np.diff(Ap.indptr)))[0]
+    # a negative diagonal entry, and A − μI with μ between the extreme eigenvalues
+    # (indefinite; the elimination meets a non-positive pivot wherever it lies)
+    bad = Ap.data.copy()
+    bad[d[0]] *= -1.0
+    assert pat.factor(bad) is None
+    lam = np.linalg.eigvalsh(Ad)
+    bad = Ap.data.copy()
+    bad[d] -= 0.5 * (lam[0] + lam[-1])
+    assert pat.factor(bad) is None

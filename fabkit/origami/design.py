@@ -500,6 +500,18 @@ class DesignSolver(_NormalSolves):
         dot = float(np.vdot(dx, pdx))
         if dot <= 0.9 * math.sqrt(n0 * n1):
             return start
+        f = self._factor
+        st = self._state_jac
+        if f is not None and st is not None and st[0] is self._X and f.J is st[1]:
+            # a factor of this state's J (a fresh one per update, the studio's chord
+            # mode): the last correction lies in the normal space of the last state;
+            # its part in this state's normal space range(Jᵀ) keeps the chord Newton
+            # on the same end point (one back-substitution)
+            cf = corr.ravel()[self.free_cols]
+            y, _ = f.solve(f.J, f.JT, np.asarray(f.J @ cf), rtol=1e-6)
+            corr = np.zeros(corr.size)
+            corr[self.free_cols] = f.JT @ y
+            corr = corr.reshape(start.shape)
         guess = start + (dot / n0) ** 2 * corr
         e_guess = float(np.abs(self.constraints.residual(guess)).max())
         e_start = float(np.abs(self.constraints.residual(start)).max())

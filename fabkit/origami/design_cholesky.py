@@ -21,6 +21,7 @@ The kernels are numba-compiled (``fabkit._util.jit``); without numba
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any
 
@@ -38,8 +39,20 @@ _WIDE = 8
 
 def supernodal_kernels() -> tuple[Any, Any, Any] | None:
     """The jitted (symbolic, numeric, solve) kernels, or None without numba."""
-    ks = (njit_or_none(_symbolic), njit_or_none(_numeric), njit_or_none(_solve))
+    ks = (njit_or_none(_symbolic), _numeric_kernel(), njit_or_none(_solve))
     return None if any(k is None for k in ks) else ks  # type: ignore[return-value]
+
+
+@functools.cache
+def _numeric_kernel() -> Any:
+    """:func:`_numeric` jitted with reassociation allowed (the dot products of its loops
+    vectorise: ~20 % less time on a 32×32 Miura's J Jᵀ) but NaN / inf kept meaningful
+    (its pivot tests rely on them); None without numba."""
+    try:
+        import numba
+    except ImportError:  # optional dependency
+        return None
+    return numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})(_numeric)
 
 
 def _symbolic(ap: NDArray[np.int64], ai: NDArray[np.int64], n: int
@@ -153,17 +166,18 @@ def _numeric(ap: NDArray[np.int64], ai: NDArray[np.int64], ax: NDArray[np.float6
                 for b in range(a + 1):
                     D[a, b] = B[a, b]
                     D[b, a] = B[a, b]
-            L11 = np.linalg.cholesky(D)
+            L11 = np.linalg.cholesky(D)  # numba: LinAlgError when D is not SPD
             for a in range(w):
-                if not L11[a, a] > 0.0:  # NaN: LAPACK found a non-positive pivot
+                if not L11[a, a] > 0.0:
                     return f + a
                 for b in range(w):
                     B[a, b] = L11[a, b]
-            if m > w:
-                Xs = np.linalg.solve(L11, np.ascontiguousarray(B[w:m].T))
-                for a in range(m - w):
-                    for b in range(w):
-                        B[w + a, b] = Xs[b, a]
+            for a in range(w, m):  # the rows below: B[w:] ← B[w:] L11⁻ᵀ, row by row
+                for c in range(w):
+                    acc = B[a, c]
+                    for k in range(c):
+                        acc -= B[a, k] * L11[c, k]
+                    B[a, c] = acc / L11[c, c]
             continue
         for c in range(w):
             cc = o + c * w
@@ -284,9 +298,12 @@ class SupernodalPattern:
         """The numeric factor of the matrix with these ``data`` (CSC order), or None when
         a pivot is not positive (not numerically SPD: the caller falls back to LU)."""
         lx = np.empty(self.off[-1])
-        bad = self.kernels[1](self.ap, self.ai, np.ascontiguousarray(data, dtype=np.float64),
-                              self.sf, self.rp, self.ri, self.off, self.up, self.U, lx,
-                              self.rel, _WIDE)
+        try:
+            bad = self.kernels[1](self.ap, self.ai, np.ascontiguousarray(data, dtype=np.float64),
+                                  self.sf, self.rp, self.ri, self.off, self.up, self.U, lx,
+                                  self.rel, _WIDE)
+        except np.linalg.LinAlgError:  # LAPACK's Cholesky of a wide block (numba raises)
+            return None
         if bad >= 0:
             return None
         return SupernodalFactor(self, lx)

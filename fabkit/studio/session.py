@@ -46,8 +46,25 @@ MAX_STEP = 0.02
 DRAG_NORMAL_ATOL = 1e-3
 #: Start each drag update's Newton correction from the previous update's correction
 #: scaled to this step (:meth:`fabkit.origami.DesignSolver._advance`, ``predict``): the
-#: same end state, about half a chord iteration less per update on a 32×32 Miura.
-DRAG_PREDICT = True
+#: same end state, about half a chord iteration less per update on a 32×32 Miura. Off
+#: with ``DRAG_REFACTOR``: the correction must first be taken into the fresh factor's
+#: normal space (a back-substitution, :meth:`DesignSolver._predicted_start`), which
+#: costs what it saves (41.7 vs 39.7 ms CPU per update without, one interleaved run).
+DRAG_PREDICT = False
+#: Factorise ``J Jᵀ`` afresh at the start of every drag update (chord Newton per
+#: update): the Eq. 9 projection is then a direct solve with that factor, refined to
+#: ``PROJECT_RTOL`` (no CG on a stale factor; ``DRAG_NORMAL_ATOL`` then has nothing
+#: to stop), and every Newton iteration of the update reuses it, one
+#: back-substitution each (~4 per update on a 32×32 Miura). False: the factor of an
+#: earlier update preconditions CG and is replaced when CG needs ``PCG_REFACTOR``
+#: iterations. With the supernodal Cholesky (fabkit.origami.design_cholesky) the
+#: fresh factor is the cheaper: 32.8 vs 40.5 ms CPU per update on a 32×32 Miura,
+#: interleaved in one run of benchmarks/bench_studio.py.
+DRAG_REFACTOR = True
+#: Newton target ``|c|∞`` of a drag update: the solver's own 1e-10, 100× below the
+#: page's (and its test's) 1e-8, so a saved design reopens without a repair (which
+#: would move it); 1e-9 measured ~2 ms less per update on a 32×32 Miura.
+DRAG_TOL = 1e-10
 
 
 def load_design(path: str | os.PathLike[str] | None = None, generate: str | None = None,
@@ -238,6 +255,9 @@ class StudioSession:
             nsteps = max(1, math.ceil(dist / (MAX_STEP * self.diagonal)))
             nsteps = min(nsteps, 8)
             done = 0
+            tol, s.tol = s.tol, DRAG_TOL
+            if DRAG_REFACTOR:
+                s._refactor = True
             try:
                 for i in range(nsteps):
                     d = (tgt - s.X[k]) / (nsteps - i)
@@ -257,6 +277,8 @@ class StudioSession:
                                                                   1e-300))
                         dx = dx * gain
                     s._advance(dx, predict=DRAG_PREDICT)
+                    if DRAG_REFACTOR:
+                        s._refactor = True  # the next update starts with a fresh factor
                     done += 1
             except (SolverError, GeometryError) as exc:
                 self.message = (f"the drag is out of reach there: {exc}; the design stays at "
@@ -264,6 +286,8 @@ class StudioSession:
                 if done:
                     self._changed()
                 return DragResult(done > 0, done, self.message)
+            finally:
+                s.tol = tol
             self.message = ""
             self._changed()
             return DragResult(True, done)
