@@ -58,6 +58,8 @@ def test_loose_eq9_solve_of_a_drag_keeps_the_exact_path(monkeypatch):
     from fabkit.origami.design import NORMAL_ATOL
     atol = ss.DRAG_NORMAL_ATOL
     assert atol > NORMAL_ATOL   # the studio's setting is the loose one
+    # the CG path (a fresh factor per update makes the Eq. 9 solve direct: no CG to stop)
+    monkeypatch.setattr(ss, "DRAG_REFACTOR", False)
 
     def run(a: float) -> tuple[list[np.ndarray], list[tuple[float, float]]]:
         monkeypatch.setattr(ss, "DRAG_NORMAL_ATOL", a)
@@ -81,6 +83,38 @@ def test_loose_eq9_solve_of_a_drag_keeps_the_exact_path(monkeypatch):
         bound += gain**2 * atol * dist
         gap = float(np.linalg.norm(a - b))
         assert gap <= 2.0 * bound, (gap, bound)
+
+
+def test_fresh_factor_per_update_is_one_factor_and_normal_corrections(session):
+    """DRAG_REFACTOR (the default): each drag update factorises J Jᵀ once, at its start
+    (#23); the Eq. 9 projection is a direct solve with it (no CG) and every Newton
+    correction reuses it, so the update's correction X_new − (X + Δx) lies in the
+    normal space range(J(X)ᵀ) of the update's start: its tangent part (dense
+    projector from the SVD of J(X)) is rounding only — bounded by n·ulp·κ(J)·|corr|,
+    10× margin — while the correction itself is not small.
+    """
+    import fabkit.studio.session as ss
+    assert ss.DRAG_REFACTOR and not ss.DRAG_PREDICT
+    s = session.solver
+    x0 = np.array(s.X[K])
+    for i in range(1, 4):
+        X = np.array(session.solver.X)
+        s = session.solver
+        J = s.jacobian(X).toarray()
+        f0, p0 = s.factorizations, s.pcg_iterations
+        r = session.drag(K, x0 + 0.5 * i * _dir())
+        assert r.moved and r.steps == 1
+        assert s.factorizations - f0 == 1 and s.pcg_iterations == p0
+        assert np.abs(s.residual()).max() <= s.tol
+        dx, corr = s._last_move
+        np.testing.assert_allclose(np.array(s.X), X + dx + corr, rtol=0, atol=1e-12)
+        _u, sv, Vt = np.linalg.svd(J, full_matrices=False)
+        V = Vt[sv > 1e-12 * sv[0]]
+        c = corr.ravel()
+        tangent = c - V.T @ (V @ c)
+        kappa = sv[0] / sv[sv > 1e-12 * sv[0]].min()
+        assert np.linalg.norm(c) > 1e-9
+        assert np.linalg.norm(tangent) <= 10 * c.size * 2.2e-16 * kappa * np.linalg.norm(c)
 
 
 def test_predicted_newton_start_keeps_the_design_and_saves_iterations(monkeypatch):
