@@ -225,10 +225,23 @@ def profile_session(N: int, updates: int) -> dict[str, float] | None:
 
 
 def _proc_cpu(pid: int) -> float:
-    """CPU seconds (user + system) of process ``pid`` so far (Linux /proc)."""
-    with open(f"/proc/{pid}/stat") as f:
-        fields = f.read().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    """CPU seconds (user + system) so far of process ``pid`` and its descendants still
+    running (Linux /proc): ``fabkit studio`` serves from a child of its supervising
+    parent (fabkit._util.supervise)."""
+    total = 0.0
+    todo = [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            with open(f"/proc/{p}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+            total += (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+            for task in os.listdir(f"/proc/{p}/task"):
+                with open(f"/proc/{p}/task/{task}/children") as f:
+                    todo.extend(int(c) for c in f.read().split())
+        except (OSError, ValueError):  # the process ended meanwhile
+            continue
+    return total
 
 
 def bench_http(N: int, updates: int) -> tuple[dict[str, float], float] | None:

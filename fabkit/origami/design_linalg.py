@@ -3,11 +3,13 @@
 Both need ``J Jᵀ y = b`` (``J`` the Jacobian of Eq. 8 on the free columns):
 the projection ``Δx = Δx0 − Jᵀ y`` with ``b = J Δx0`` (Eq. 9) and the minimum-norm
 Newton step ``Δx = −Jᵀ y`` with ``b = c``. :class:`_NormalFactor` is a sparse LU
-of ``J Jᵀ + εI`` (SuperLU, symmetric mode) with iterative refinement and
-factor-preconditioned CG; :class:`_NormalSolves` (a base of
-:class:`fabkit.origami.design.DesignSolver`) keeps the factor of an earlier update
-of a drag and solves the next updates by CG preconditioned with it
-(``linear="pcg"``), or factorises every Jacobian (``linear="direct"``).
+of ``J Jᵀ + εI`` (SuperLU, symmetric mode; the refactorisations of a known pattern
+by the compiled supernodal Cholesky of :mod:`fabkit.origami.design_cholesky` when
+``CHOLESKY``) with iterative refinement and factor-preconditioned CG;
+:class:`_NormalSolves` (a base of :class:`fabkit.origami.design.DesignSolver`)
+keeps the factor of an earlier update of a drag and solves the next updates by CG
+preconditioned with it (``linear="pcg"``), or factorises every Jacobian
+(``linear="direct"``).
 """
 
 from __future__ import annotations
