@@ -244,10 +244,11 @@ def test_supernodal_cholesky_solves_and_refuses_an_indefinite_matrix() -> None:
     f = pat.factor(Ap.data)
     assert f is not None
     Ad = Ap.toarray()
+    lam = np.linalg.eigvalsh(Ad)  # ascending; |A|₂ = λ_max (SPD)
     b = rng.standard_normal((n, 2))
     y = f.solve(b)
     for k in range(2):
-        bound = 2.0 * n * 2.2e-16 * np.linalg.norm(Ad, 2) * np.linalg.norm(y[:, k])
+        bound = 2.0 * n * 2.2e-16 * lam[-1] * np.linalg.norm(y[:, k])
         assert np.linalg.norm(Ad @ y[:, k] - b[:, k]) <= bound
     np.testing.assert_allclose(f.solve(b[:, 0]), y[:, 0], rtol=0, atol=0)
     d = np.nonzero(Ap.indices == np.repeat(np.arange(n), np.diff(Ap.indptr)))[0]
@@ -256,7 +257,6 @@ def test_supernodal_cholesky_solves_and_refuses_an_indefinite_matrix() -> None:
     bad = Ap.data.copy()
     bad[d[0]] *= -1.0
     assert pat.factor(bad) is None
-    lam = np.linalg.eigvalsh(Ad)
     bad = Ap.data.copy()
     bad[d] -= 0.5 * (lam[0] + lam[-1])
     assert pat.factor(bad) is None

@@ -319,8 +319,12 @@ class SupernodalFactor:
     def solve(self, b: NDArray[np.float64]) -> NDArray[np.float64]:
         """``y`` (n,) or (n, k) for ``b`` of the same shape."""
         pat = self.pattern
-        y = np.array(b, dtype=np.float64, order="F")
-        cols = [y] if y.ndim == 1 else [y[:, i] for i in range(y.shape[1])]
-        for col in cols:
+        y = np.array(b, dtype=np.float64)
+        if y.ndim == 1:
+            pat.kernels[2](pat.sf, pat.rp, pat.ri, pat.off, self.lx, y, self._tmp)
+            return y
+        for i in range(y.shape[1]):  # contiguous columns: one compiled signature
+            col = np.ascontiguousarray(y[:, i])
             pat.kernels[2](pat.sf, pat.rp, pat.ri, pat.off, self.lx, col, self._tmp)
+            y[:, i] = col
         return y
