@@ -355,7 +355,7 @@ def main() -> None:
     if prof is not None:
         print(f"\none studio update (the defaults), cProfile ({prof['total']:.1f} ms cpu per "
               "update profiled):")
-        print(f"  Eq. 9 solve (project)                            {prof['project']:6.1f} ms  "
+        print(f"  Eq. 9 solve (project, incl. a fresh factor)      {prof['project']:6.1f} ms  "
               f"({prof['pcg_it']:.1f} PCG iterations)")
         print(f"  Newton correction (_advance, chord iterations)   {prof['newton']:6.1f} ms  "
               f"({prof['newton_it']:.1f} iterations)")
