@@ -10,9 +10,10 @@ then Newton–Raphson back to ``|c|∞ <= 1e-10``. Measured through the public A
   the vertex along (``follow``);
 - ``StudioSession.drag`` + the JSON of the light state the page gets (vertices as
   base64 float32) — the studio's update (projection scaled so the vertex advances by
-  the cursor distance, as the page sends it), in this process; the same with the
-  settings before issue #23 (Eq. 9 solved to a normal error of 1e-6 of the move
-  instead of 1e-3, Newton started without the predicted correction) in the same run;
+  the cursor distance, as the page sends it), in this process, for each of
+  :data:`VARIANTS` (the settings before issue #23; today's path with SuperLU
+  refactorisations and CG on a stale factor; the supernodal Cholesky; a fresh factor
+  per update with chord Newton), interleaved update by update in the same run;
 - a cProfile (CPU time) of the studio update: the Eq. 9 solve and the Newton
   correction, and across both the factorisations of ``J Jᵀ``, the back-substitutions,
   the evaluations of c(x) / J, the JSON; with the counts per update;
@@ -78,38 +79,92 @@ def bench_solver(N: int, updates: int, follow: bool) -> tuple[dict[str, float], 
     return t, float(np.abs(s.residual()).max())
 
 
-def bench_session(N: int, updates: int, before: bool = False
-                  ) -> tuple[dict[str, float], float] | None:
-    """The studio's drag update and the JSON the page gets back (``before``: the
-    Eq. 9 tolerance of the update before issue #23)."""
+#: the studio update variants measured in the same run: name -> settings (module
+#: attribute -> value, set for the run and restored after)
+VARIANTS: dict[str, dict[str, object]] = {
+    "before #23 (1e-6 Eq. 9, no prediction)": {
+        "fabkit.studio.session.DRAG_NORMAL_ATOL": 0.0,
+        "fabkit.studio.session.DRAG_PREDICT": False,
+        "fabkit.origami.design_linalg.CHOLESKY": False,
+        "fabkit.studio.session.DRAG_REFACTOR": False},
+    "SuperLU refactorisations (today's path)": {
+        "fabkit.origami.design_linalg.CHOLESKY": False,
+        "fabkit.studio.session.DRAG_REFACTOR": False,
+        "fabkit.studio.session.DRAG_PREDICT": True},
+    "supernodal Cholesky refactorisations": {
+        "fabkit.origami.design_linalg.CHOLESKY": True,
+        "fabkit.studio.session.DRAG_REFACTOR": False,
+        "fabkit.studio.session.DRAG_PREDICT": True},
+    "Cholesky, a fresh factor per update, prediction": {
+        "fabkit.origami.design_linalg.CHOLESKY": True,
+        "fabkit.studio.session.DRAG_REFACTOR": True,
+        "fabkit.studio.session.DRAG_PREDICT": True},
+    "Cholesky, fresh factor per update (the default)": {
+        "fabkit.origami.design_linalg.CHOLESKY": True,
+        "fabkit.studio.session.DRAG_REFACTOR": True,
+        "fabkit.studio.session.DRAG_PREDICT": False},
+    "Cholesky, fresh factor per update, tol 1e-9": {
+        "fabkit.origami.design_linalg.CHOLESKY": True,
+        "fabkit.studio.session.DRAG_REFACTOR": True,
+        "fabkit.studio.session.DRAG_PREDICT": False,
+        "fabkit.studio.session.DRAG_TOL": 1e-9},
+}
+
+
+def _apply(settings: dict[str, object]) -> dict[str, object]:
+    """Set ``module.attr`` values; returns the old ones (missing attributes skipped)."""
+    import importlib
+    old: dict[str, object] = {}
+    for key, val in settings.items():
+        mod, attr = key.rsplit(".", 1)
+        try:
+            m = importlib.import_module(mod)
+        except ImportError:
+            continue
+        if hasattr(m, attr):
+            old[key] = getattr(m, attr)
+            setattr(m, attr, val)
+    return old
+
+
+def bench_sessions(N: int, updates: int, variants: dict[str, dict[str, object]]
+                   ) -> dict[str, tuple[dict[str, float], float]]:
+    """The studio's drag update and the JSON the page gets back, per variant (its
+    settings in force during its updates, see :data:`VARIANTS`). The variants'
+    sessions drag the same vertex along the same path, one update each in turn, so a
+    change of the machine's load hits all of them alike."""
     import json
-    m, X = _mesh(N)
     try:
         import fabkit.studio.session as ss
-        s = ss.StudioSession(m.with_coords(X))
     except ImportError:  # an older fabkit (benchmarking the solver before the studio)
-        return None
-    saved = getattr(ss, "DRAG_NORMAL_ATOL", None)
-    saved_p = getattr(ss, "DRAG_PREDICT", None)
-    if before:
-        ss.DRAG_NORMAL_ATOL = 0.0  # type: ignore[attr-defined]  # the solver's 1e-6
-        ss.DRAG_PREDICT = False  # type: ignore[attr-defined]
-    try:
-        k = (N // 2) * (N + 1) + N // 2
-        x0 = np.array(s.solver.X[k])
-        step = 0.0005 * s.diagonal * _direction()
-        s.drag(k, x0 + step)
-
-        def update(i: int) -> None:
-            s.drag(k, x0 + (i + 2) * step)
-            json.dumps(s.state(full=False, encoding="f32"))
-        t = _time(update, updates)
-    finally:
-        if saved is not None:
-            ss.DRAG_NORMAL_ATOL = saved  # type: ignore[attr-defined]
-        if saved_p is not None:
-            ss.DRAG_PREDICT = saved_p  # type: ignore[attr-defined]
-    return t, float(s.state(full=False)["residual"])
+        return {}
+    k = (N // 2) * (N + 1) + N // 2
+    runs = []
+    for name, settings in variants.items():
+        old = _apply(settings)
+        try:
+            m, X = _mesh(N)
+            s = ss.StudioSession(m.with_coords(X))
+            x0 = np.array(s.solver.X[k])
+            step = 0.0005 * s.diagonal * _direction()
+            s.drag(k, x0 + step)  # the first factorisation, not timed
+        finally:
+            _apply(old)
+        runs.append((name, settings, s, x0, step, [], []))
+    for i in range(updates):
+        for _name, settings, s, x0, step, wall, cpu in runs:
+            old = _apply(settings)
+            try:
+                w, c = time.perf_counter(), time.process_time()
+                s.drag(k, x0 + (i + 2) * step)
+                json.dumps(s.state(full=False, encoding="f32"))
+                wall.append(time.perf_counter() - w)
+                cpu.append(time.process_time() - c)
+            finally:
+                _apply(old)
+    return {name: ({"wall": float(np.median(wall)), "cpu": float(np.median(cpu))},
+                   float(s.state(full=False)["residual"]))
+            for name, _st, s, _x0, _step, wall, cpu in runs}
 
 
 def profile_session(N: int, updates: int) -> dict[str, float] | None:
@@ -155,6 +210,8 @@ def profile_session(N: int, updates: int) -> dict[str, float] | None:
     t_adv, _ = cum("_advance")
     t_fact, _ = cum("__init__", "design_linalg")  # _NormalFactor (+ its trivial wrappers)
     t_lu, n_lu = cum("<method 'solve' of 'SuperLU' objects>", "")
+    t_ch, n_ch = cum("solve", "design_cholesky")
+    t_lu, n_lu = t_lu + t_ch, n_lu + n_ch
     t_val, n_val = cum("_values")
     t_state, _ = cum("state", "studio")
     t_dump, _ = cum("dumps", "json")
@@ -168,10 +225,23 @@ def profile_session(N: int, updates: int) -> dict[str, float] | None:
 
 
 def _proc_cpu(pid: int) -> float:
-    """CPU seconds (user + system) of process ``pid`` so far (Linux /proc)."""
-    with open(f"/proc/{pid}/stat") as f:
-        fields = f.read().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    """CPU seconds (user + system) so far of process ``pid`` and its descendants still
+    running (Linux /proc): ``fabkit studio`` serves from a child of its supervising
+    parent (fabkit._util.supervise)."""
+    total = 0.0
+    todo = [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            with open(f"/proc/{p}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+            total += (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+            for task in os.listdir(f"/proc/{p}/task"):
+                with open(f"/proc/{p}/task/{task}/children") as f:
+                    todo.extend(int(c) for c in f.read().split())
+        except (OSError, ValueError):  # the process ended meanwhile
+            continue
+    return total
 
 
 def bench_http(N: int, updates: int) -> tuple[dict[str, float], float] | None:
@@ -263,43 +333,42 @@ def main() -> None:
                            ("DesignSolver follow (least-norm tracking)",
                             bench_solver(N, a.updates, True))]:
         rows.append((name, t, res))
-    for before in (True, False):
-        sess = bench_session(N, a.updates, before)
-        if sess is not None:
-            rows.append((("studio update, before #23" if before else "studio update")
-                         + " (+JSON)", *sess))
+    for name, (t, res) in bench_sessions(N, a.updates, VARIANTS).items():
+        rows.append((f"studio: {name}", t, res))
     web = None if a.no_http else bench_http(N, a.updates)
     if web is not None:
         rows.append(("POST /api/drag (server cpu; wall at client)", *web))
     dense = None if a.no_dense else bench_dense(N)
-    print(f"{'update':44s} {'ms wall':>8s} {'ms cpu':>8s} {'upd/s cpu':>9s} {'|c|':>9s}"
+    head = "update (studio rows: StudioSession.drag + JSON)"
+    print(f"{head:50s} {'ms wall':>8s} {'ms cpu':>8s} {'upd/s cpu':>9s} {'|c|':>9s}"
           + ("  vs dense pinv (cpu)" if dense else ""))
     for name, t, res in rows:
-        line = (f"{name:44s} {1e3 * t['wall']:8.1f} {1e3 * t['cpu']:8.1f} "
+        line = (f"{name:50s} {1e3 * t['wall']:8.1f} {1e3 * t['cpu']:8.1f} "
                 f"{1.0 / max(t['cpu'], 1e-9):9.1f} {res:9.1e}")
         if dense:
             line += f"  {dense['cpu'] / max(t['cpu'], 1e-9):8.1f}× faster"
         print(line)
     if dense:
-        print(f"{'dense pinv peer (one update)':44s} {1e3 * dense['wall']:8.1f} "
+        print(f"{'dense pinv peer (one update)':50s} {1e3 * dense['wall']:8.1f} "
               f"{1e3 * dense['cpu']:8.1f} {1.0 / dense['cpu']:9.2f} {dense['residual']:9.1e}")
     prof = profile_session(N, a.updates)
     if prof is not None:
-        print(f"\none studio update, cProfile ({prof['total']:.1f} ms cpu per update profiled):")
-        print(f"  Eq. 9 solve (project, PCG on the stale factor)   {prof['project']:6.1f} ms  "
+        print(f"\none studio update (the defaults), cProfile ({prof['total']:.1f} ms cpu per "
+              "update profiled):")
+        print(f"  Eq. 9 solve (project, incl. a fresh factor)      {prof['project']:6.1f} ms  "
               f"({prof['pcg_it']:.1f} PCG iterations)")
         print(f"  Newton correction (_advance, chord iterations)   {prof['newton']:6.1f} ms  "
               f"({prof['newton_it']:.1f} iterations)")
-        print(f"    of both: factorisations of J Jᵀ (SuperLU)      {prof['factor']:6.1f} ms  "
+        print(f"    of both: factorisations of J Jᵀ                {prof['factor']:6.1f} ms  "
               f"({prof['factorizations']:.2f} per update)")
-        print(f"    of both: LU back-substitutions                 {prof['lu_solve']:6.1f} ms  "
+        print(f"    of both: back-substitutions (LU / Cholesky)    {prof['lu_solve']:6.1f} ms  "
               f"({prof['n_lu']:.1f} per update)")
         print(f"    of both: c(x) / Jacobian values (kernel)       {prof['eval']:6.1f} ms  "
               f"({prof['n_eval']:.1f} per update)")
         print(f"  light state + JSON of the reply (f32 vertices)   {prof['json']:6.1f} ms")
     step = rows[0][1]["cpu"]
     print("studio update / DesignSolver.step (cpu, same run): " + ", ".join(
-        f"{name.split(' (')[0]} {t['cpu'] / step:.2f}" for name, t, _ in rows[2:]))
+        f"{name} {t['cpu'] / step:.2f}" for name, t, _ in rows[2:]))
     print("goal: >= 30 updates/s (<= 33 ms) at 32×32 end to end; the step row moves the "
           "vertex by its Eq. 9 share of the cursor move only (~4 % here), the studio rows by "
           "the whole cursor move")
