@@ -32,7 +32,7 @@ import numpy as np
 from fabkit import strips as S
 from fabkit.geometry.builtin import roof
 from fabkit.geometry.geodesics import trace_geodesics
-from fabkit.strips import strip as ST
+from fabkit.strips import evaluation as ST
 
 BASELINE_S = 199.9
 BASELINE_DATE = "2026-12-17"

@@ -14,7 +14,7 @@ import pytest
 
 from fabkit.geometry import locate as L
 from fabkit.geometry.builtin import saddle, sphere_cap
-from fabkit.strips import strip as ST
+from fabkit.strips import evaluation as ST
 
 
 def _brute(surface, p):

@@ -355,7 +355,7 @@ def test_all_seams_at_once_give_each_seam_its_own_values():
     # within the first seam's reach (a search mixing seams would pick it where the
     # first seam's own edge ends): the batched seams (one k-d tree pair, per-seam sums)
     # equal the seams evaluated one by one, bit for bit
-    from fabkit.strips import strip as ST
+    from fabkit.strips import evaluation as ST
 
     rng = np.random.default_rng(5)
     ss, y = [], 0.0
