@@ -377,6 +377,49 @@ def test_all_seams_at_once_give_each_seam_its_own_values():
                           [2.0, 5.0])
 
 
+
+def test_batched_curvature_and_facing_edges_equal_each_panels_own():
+    # panels of every branch of Strip._ruled_terms: irregular samples, a cluster of
+    # samples far closer than the others (the _spaced scan drops some and gives them
+    # their neighbour's terms), evenly spaced ones (numpy's uniform formula), 2 rulings
+    # (first-order differences), one with its terms kept already; twisted rulings so K
+    # is not 0. The batch gives each panel the values of its own methods, bit for bit,
+    # and the facing edges of every pair are the ones _facing_edge picks pair by pair.
+    from fabkit.strips import evaluation as ST
+    from fabkit.strips.strip import _spaced
+
+    rng = np.random.default_rng(11)
+    ss = []
+    for i, n in enumerate([9, 12, 7, 2, 10, 6]):
+        x = np.sort(rng.uniform(0.0, 300.0, n))
+        if i == 1:
+            x[4:8] = x[4] + np.array([0.0, 1e-3, 2e-3, 3e-3])
+        if i == 2:
+            x = np.linspace(0.0, 300.0, n)
+        z = 0.002 * (x - 150.0) ** 2 + 3.0 * i
+        tw = 0.3 * np.sin(x / 50.0 + i)
+        half = np.stack([0 * x, 20.0 * np.cos(tw), 20.0 * np.sin(tw)], 1)
+        y = 45.0 * i + rng.uniform(-2, 2, n)
+        if i == 1:
+            y[4:8] = y[4]
+        c = np.stack([x, y, z], 1)
+        ss.append(Strip(c, c + half, c - half, np.tile([0, 0, 1.0], (n, 1)), id=f"P{i}"))
+    ss[4].gaussian_extreme()  # its terms are kept
+    assert not _spaced(ss[1].arc_length).all()
+    kmax, kmean = ST._curvature_maxima(ss)
+    for s, km, kn in zip(ss, kmax, kmean, strict=True):
+        assert km == float(np.abs(s.gaussian_extreme()).max())
+        assert kn == float(np.abs(s.gaussian_curvature()).mean())
+    assert min(kmax) > 0  # twisted: the comparison is not of zeros
+    pairs = [(ss[i], ss[i + 1]) for i in range(len(ss) - 1)] + [(ss[3], ss[0])]
+    trees: dict = {}
+    each = [(ST._facing_edge(a, b, trees)[0], ST._facing_edge(b, a, trees)[0])
+            for a, b in pairs]
+    together = ST._facing_edges(pairs)
+    assert all(x[0] is y[0] and x[1] is y[1] for x, y in zip(each, together, strict=True))
+    assert {id(e[0]) for e in together} != {id(p[0].left) for p in pairs}  # both sides occur
+
+
 @pytest.mark.parametrize("dx", [-1e-6, 1e-6, 3.3, -27.5])
 def test_seam_coverage_is_the_overlap_length(dx):
     # B's edge is A's edge slid by dx along the seam: they face each other over 400 − |dx|

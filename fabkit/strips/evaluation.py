@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from fabkit._util.arrays import dot as _dot
 from fabkit._util.arrays import unit as _unit
 from fabkit.errors import InvalidInput
-from fabkit.strips.strip import ACROSS, Strip
+from fabkit.strips.strip import ACROSS, Strip, _spaced
 
 if TYPE_CHECKING:  # pragma: no cover
     from fabkit.geometry.surface import Surface
@@ -191,6 +191,178 @@ class StripsEvaluation:
                 "panels": panels,
                 "seams": [asdict(s) for s in self.seams]}
 
+
+def _gradients(f: NDArray[np.float64], x: NDArray[np.float64], starts: NDArray[np.int64]
+               ) -> NDArray[np.float64]:
+    """``np.gradient(f[g], x[g], axis=0, edge_order=2)`` of every group ``g`` (rows
+    ``starts[g]:starts[g + 1]``, each at least 3 long, with spacing not all equal) at
+    once, with numpy's formulas written out term by term in its order, so each group's
+    rows are bit for bit what ``np.gradient`` gives it alone. ``f`` (n, 3), ``x`` (n,)."""
+    n = len(x)
+    out = np.empty_like(f)
+    if n == 0:
+        return out
+    first, last = starts[:-1], starts[1:] - 1
+    inner = np.ones(n, bool)
+    inner[first] = False
+    inner[last] = False
+    i = np.flatnonzero(inner)
+    dx1 = (x[i] - x[i - 1])[:, None]
+    dx2 = (x[i + 1] - x[i])[:, None]
+    a = -(dx2) / (dx1 * (dx1 + dx2))
+    b = (dx2 - dx1) / (dx1 * dx2)
+    c = dx1 / (dx2 * (dx1 + dx2))
+    out[i] = a * f[i - 1] + b * f[i] + c * f[i + 1]
+    dx1 = (x[first + 1] - x[first])[:, None]
+    dx2 = (x[first + 2] - x[first + 1])[:, None]
+    a = -(2. * dx1 + dx2) / (dx1 * (dx1 + dx2))
+    b = (dx1 + dx2) / (dx1 * dx2)
+    c = - dx1 / (dx2 * (dx1 + dx2))
+    out[first] = a * f[first] + b * f[first + 1] + c * f[first + 2]
+    dx1 = (x[last - 1] - x[last - 2])[:, None]
+    dx2 = (x[last] - x[last - 1])[:, None]
+    a = (dx2) / (dx1 * (dx1 + dx2))
+    b = - (dx2 + dx1) / (dx1 * dx2)
+    c = (2. * dx2 + dx1) / (dx2 * (dx1 + dx2))
+    out[last] = a * f[last - 2] + b * f[last - 1] + c * f[last]
+    return out
+
+
+def _curvature_maxima(ss: list[Strip]) -> tuple[list[float], list[float]]:
+    """``max |gaussian_extreme()|`` and ``mean |gaussian_curvature()|`` of every panel,
+    in one vectorised pass over all panels' rulings.
+
+    The ruled-surface terms of :meth:`Strip._ruled_terms` are computed for all panels
+    at once, row-wise with the same arithmetic (the differences along each panel by
+    :func:`_gradients`), so every panel gets the values its own methods give. Panels
+    that take another branch there (fewer than 3 well-spaced samples, evenly spaced
+    ones, terms already kept) are measured by their own methods.
+    """
+    kmax: list[float] = [math.nan] * len(ss)
+    kmean: list[float] = [math.nan] * len(ss)
+    batch, rows, xs, fill = [], [], [], []
+    for p, s in enumerate(ss):
+        if "_ruled_cache" not in s.__dict__:
+            u = s.arc_length
+            use = _spaced(u)
+            ui = u[use]
+            if len(ui) >= 3:
+                dx = np.diff(ui)
+                if not (dx <= 0).any() and not (dx == dx[0]).all():
+                    batch.append(p)
+                    rows.append(np.flatnonzero(use))
+                    xs.append(ui)
+                    fill.append(None if use.all() else (u, rows[-1]))
+                    continue
+        Kx = np.abs(s.gaussian_extreme())
+        kmax[p], kmean[p] = float(Kx.max()), float(np.abs(s.gaussian_curvature()).mean())
+    if not batch:
+        return kmax, kmean
+    k = np.array([len(ss[p]) for p in batch], np.int64)
+    off = np.concatenate([[0], np.cumsum(k)])
+    C = np.concatenate([ss[p].center for p in batch])
+    L = np.concatenate([ss[p].left for p in batch])
+    R = np.concatenate([ss[p].right for p in batch])
+    width = np.linalg.norm(R - L, axis=1)
+    nrm = width[:, None].copy()
+    nrm[nrm == 0] = 1.0
+    rul = (R - L) / nrm  # Strip.rulings
+    kept = np.concatenate([r + off[g] for g, r in enumerate(rows)])
+    starts = np.concatenate([[0], np.cumsum([len(r) for r in rows])])
+    r = rul[kept]
+    vc = np.einsum("ij,ij->i", C[kept] - L[kept], r)
+    d = L[kept] + vc[:, None] * r
+    x = np.concatenate(xs)
+    dd = _gradients(d, x, starts)
+    dr = _gradients(r, x, starts)
+    det = np.einsum("ij,ij->i", dd, np.cross(r, dr))
+    b = np.cross(dr, r)
+    a = np.cross(dd, r) - vc[:, None] * b
+    # rulings left out of the differences take their nearest kept neighbour's terms
+    take = np.arange(len(kept))
+    full = np.empty(int(off[-1]), np.int64)
+    for g, f in enumerate(fill):
+        lo, hi = int(off[g]), int(off[g + 1])
+        if f is None:
+            full[lo:hi] = take[starts[g]:starts[g + 1]]
+            continue
+        u, kp = f
+        pos = np.clip(np.searchsorted(u[kp], u), 1, len(kp) - 1)
+        near = np.where(np.abs(u - u[kp[pos - 1]]) <= np.abs(u[kp[pos]] - u), pos - 1, pos)
+        full[lo:hi] = starts[g] + near
+    det, a, b = det[full], a[full], b[full]
+    # Strip.gaussian_extreme: |a + v b|² smallest on the segment
+    bb = np.einsum("ij,ij->i", b, b)
+    ab = np.einsum("ij,ij->i", a, b)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v = np.where(bb > 0, -ab / bb, 0.0)
+    v = np.clip(v, 0.0, width)
+    xv = a + v[:, None] * b
+    q = np.einsum("ij,ij->i", xv, xv)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        Kx = np.abs(np.where(q > 0, -(det ** 2) / (q * q), 0.0))
+    # Strip.gaussian_curvature at the centre point of each ruling
+    vcen = np.einsum("ij,ij->i", C - L, rul)[:, None]
+    q2 = np.einsum("ij,ij->i", a, a)[:, None] + 2 * vcen * ab[:, None] \
+        + vcen * vcen * bb[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        K = np.abs(np.where(q2 > 0, -(det[:, None] ** 2) / (q2 * q2), 0.0)[:, 0])
+    for g, p in enumerate(batch):
+        lo, hi = int(off[g]), int(off[g + 1])
+        kmax[p], kmean[p] = float(Kx[lo:hi].max()), float(K[lo:hi].mean())
+    return kmax, kmean
+
+def _facing_edges(pairs: list[tuple[Strip, Strip]]
+                  ) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
+    """The facing edges ``(_facing_edge(a, b), _facing_edge(b, a))`` of every pair, with
+    one k-d tree of all panels' centre points and one query.
+
+    Each panel's centre line sits in its own slot of the tree, shifted along x far enough
+    that a point's nearest centre is always in its own slot's panel; the shift only
+    chooses the nearest ruling (ties closer than the rounding of the shifted coordinates,
+    ~1e-16 of the shift, may pick the other of two equidistant rulings), the side votes
+    are computed from the given coordinates.
+    """
+    from scipy.spatial import cKDTree
+
+    if not pairs:
+        return []
+    slot: dict[int, int] = {}
+    panels: list[Strip] = []
+    for a, b in pairs:
+        for s in (a, b):
+            if id(s) not in slot:
+                slot[id(s)] = len(panels)
+                panels.append(s)
+    n = np.array([len(s) for s in panels], np.int64)
+    off = np.concatenate([[0], np.cumsum(n)])
+    C = np.concatenate([s.center for s in panels])
+    lo = C.min(axis=0)
+    span = float(np.linalg.norm(C.max(axis=0) - lo))
+    pitch = 3.0 * span + 1.0
+    xs = pitch * np.arange(len(panels))
+    grp = np.repeat(np.arange(len(panels)), n)
+    shifted = C - lo
+    shifted[:, 0] += xs[grp]
+    tree = cKDTree(shifted)
+    # query q: the centre of panel "of" against the panel "into" (whose edge is chosen)
+    into = np.array([slot[id(x)] for a, b in pairs for x in (a, b)], np.int64)
+    of = np.array([slot[id(x)] for a, b in pairs for x in (b, a)], np.int64)
+    qn = n[of]
+    src = np.concatenate([np.arange(off[o], off[o + 1]) for o in of])
+    owner = np.repeat(into, qn)
+    Q = C[src] - lo
+    Q[:, 0] += xs[owner]
+    _, j = tree.query(Q)
+    j = np.asarray(j, dtype=np.int64)
+    L = np.concatenate([s.left for s in panels])
+    R = np.concatenate([s.right for s in panels])
+    side = _dot(C[src] - C[j], L[j] - R[j])
+    qs = np.concatenate([[0], np.cumsum(qn)[:-1]])
+    votes = np.add.reduceat(np.sign(side), qs)
+    edge = [panels[t].left if v >= 0 else panels[t].right
+            for t, v in zip(into.tolist(), votes.tolist(), strict=True)]
+    return [(edge[2 * q], edge[2 * q + 1]) for q in range(len(pairs))]
 
 def _facing_edge(a: Strip, b: Strip, trees: dict[int, Any] | None = None
                  ) -> tuple[NDArray[np.float64], float]:
@@ -365,15 +537,12 @@ def _seam(a: Strip, b: Strip, surface: Surface | None, trees: dict[int, Any] | N
 
 
 def _group_medians(values: list[NDArray[np.float64]]) -> NDArray[np.float64]:
-    """``np.median`` of each array (non-empty) of ``values``, in one sort: the middle
-    value, or the mean of the two middle ones."""
+    """``np.median`` of each array (non-empty) of ``values``: the middle value, or the
+    mean of the two middle ones, of each sorted."""
+    srt = [np.sort(v) for v in values]
     n = np.array([len(v) for v in values], np.int64)
-    group = np.repeat(np.arange(len(values)), n)
-    flat = np.concatenate(values)
-    srt = flat[np.lexsort((flat, group))]
-    lo = np.concatenate([[0], np.cumsum(n)[:-1]])
-    m1 = srt[lo + (n - 1) // 2]
-    m2 = srt[lo + n // 2]
+    m1 = np.array([v[(len(v) - 1) // 2] for v in srt], np.float64)
+    m2 = np.array([v[len(v) // 2] for v in srt], np.float64)
     return np.where(n % 2 == 1, m1, (m1 + m2) / 2.0)
 
 
@@ -493,10 +662,8 @@ def evaluate(strips: list[Strip], surface: Surface | None = None) -> StripsEvalu
                                ids=[s.id], kind="panels")
     surf = surface if surface is not None else ss[0].surface
     panels = []
-    for s in ss:
-        Kx = np.abs(s.gaussian_extreme())
-        K = np.abs(s.gaussian_curvature())
-        kmax = float(Kx.max())
+    kmaxs, kmeans = _curvature_maxima(ss)
+    for s, kmax, kmean in zip(ss, kmaxs, kmeans, strict=True):
         keys = ("deviation_max", "deviation_mean", "overhang_max", "overhang_fraction")
         if surf is None:
             dmax, dmean, omax, ofrac = (math.nan,) * 4
@@ -504,13 +671,12 @@ def evaluate(strips: list[Strip], surface: Surface | None = None) -> StripsEvalu
             dmax, dmean, omax, ofrac = (float(s.meta[key]) for key in keys)
         else:
             dmax, dmean, omax, ofrac = _deviation(surf, s)
-        panels.append(PanelEvaluation(s.id, kmax, float(K.mean()),
+        panels.append(PanelEvaluation(s.id, kmax, kmean,
                                       1.0 / math.sqrt(kmax) if kmax > 0 else math.inf,
                                       dmax, dmean, omax, ofrac, float(s.widths.min()),
                                       float(s.widths.max())))
     pairs = _neighbour_pairs(ss)
-    trees: dict[int, Any] = {}
-    edges = [(_facing_edge(a, b, trees)[0], _facing_edge(b, a, trees)[0]) for a, b in pairs]
+    edges = _facing_edges(pairs)
     normals: list[Any] = [None] * len(pairs)
     if surf is not None and pairs:  # the surface normals at every seam, one query
         allE = np.concatenate([e[0] for e in edges])
