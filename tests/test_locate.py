@@ -3,7 +3,8 @@
 ``Surface.locate`` (k-d tree of face centroids with an exact bound, geometry/locate.py)
 must give the closest point over *all* faces: checked against a scan of every face
 with Ericson's closest point written out here in numpy, for points near the surface,
-far from it (the R-tree fallback) and on shared edges (ties: the lowest face id). The
+far from it (the R-tree fallback) and on shared edges (ties: the lowest face id), by
+the k-d tree search and by the compiled grid search. The
 seams' closest plane crossings (strips/strip.py) against the all-pairs scan.
 """
 
@@ -28,9 +29,13 @@ def _brute(surface, p):
     return np.linalg.norm(cp - q, axis=1).reshape(len(p), m)
 
 
+@pytest.mark.parametrize("grid", [False, True], ids=["kdtree", "grid"])
 @pytest.mark.parametrize("make", [lambda: saddle(resolution=13), lambda: sphere_cap(
     radius=1.0, resolution=11)], ids=["saddle", "sphere_cap"])
-def test_locate_is_the_closest_point_over_all_faces(make):
+def test_locate_is_the_closest_point_over_all_faces(make, grid, monkeypatch):
+    # both searches: the k-d tree of centroids, and the compiled grid (queries of many
+    # points; here every query) that hands far points back to the k-d tree
+    monkeypatch.setattr(L, "GRID_MIN_POINTS", 1 if grid else 10**12)
     s = make()
     rng = np.random.default_rng(7)
     fi = rng.integers(0, s.n_faces, 60)
@@ -57,6 +62,29 @@ def test_locate_on_a_shared_vertex_takes_the_lowest_face():
     faces_at_v = np.nonzero((s.faces == v).any(axis=1))[0]
     assert loc.faces[0] == faces_at_v.min()
     assert loc.distance[0] <= 1e-12 * s.diagonal
+
+
+def test_the_grid_search_gives_the_k_d_tree_search_bit_for_bit(monkeypatch):
+    # points on the faces, on vertices and edges (ties between faces), near, and far
+    # outside the grid (handed back) on a curved cap: face ids, closest points and
+    # distances are the same arrays either way
+    pytest.importorskip("numba")
+    s = sphere_cap(radius=1.0, resolution=15)
+    rng = np.random.default_rng(4)
+    fi = rng.integers(0, s.n_faces, 3000)
+    on = s.point_at(fi, rng.dirichlet([1, 1, 1], 3000))
+    edge = 0.5 * (s.vertices[s.faces[fi[:500], 0]] + s.vertices[s.faces[fi[:500], 1]])
+    b = s.bounds
+    p = np.concatenate([on, on + rng.normal(0, 0.05, on.shape), edge, s.vertices,
+                        rng.uniform(b[0] - 2 * s.diagonal, b[1] + 2 * s.diagonal, (200, 3))])
+    fl = L.FaceLocator(s.vertices, s.faces)
+    monkeypatch.setattr(L, "GRID_MIN_POINTS", 1)
+    got = fl.query(p)
+    assert fl._grid()[2].prod() > 8  # a grid of many cells, not one
+    monkeypatch.setattr(L, "GRID_MIN_POINTS", 10**12)
+    ref = fl.query(p)
+    for x, y in zip(got, ref, strict=True):
+        assert np.array_equal(x, y)
 
 
 def test_locate_without_the_fallback_is_exact_too(monkeypatch):

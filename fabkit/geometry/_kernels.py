@@ -23,8 +23,8 @@ from fabkit._util.stop import POLL, STOP, STOPPED, with_stop
 if TYPE_CHECKING:  # pragma: no cover
     from fabkit.geometry.geodesic_frames import GeodesicFrames
 
-__all__ = ["numba_closest_kernel", "numba_frame_kernel", "numba_points_kernel", "numba_walk_kernel",
-           "run_walk_kernel"]
+__all__ = ["numba_closest_kernel", "numba_frame_kernel", "numba_grid_kernel",
+           "numba_points_kernel", "numba_walk_kernel", "run_walk_kernel"]
 
 def numba_walk_kernel() -> Any:
     """The jitted walk kernel, or None when numba is not installed."""
@@ -342,8 +342,126 @@ def _points_kernel(fo: Any, w: Any, V: Any, F: Any, pts: Any, stop: Any) -> int:
     return fo.shape[0]
 
 
+def numba_grid_kernel() -> Any:
+    """The jitted closest-face search over a uniform grid of face boxes, or None."""
+    return njit_or_none(_grid_kernel)
+
+
+def _grid_kernel(tri: Any, lo: Any, h: float, dims: Any, cstart: Any, cface: Any,
+                 slack: float, max_ring: int, pts: Any, out: Any, dist: Any, face: Any,
+                 stop: Any) -> int:
+    """Closest point on the mesh of every point, exact, with a uniform grid of cells.
+
+    Cell ``(ix, iy, iz)`` (side ``h`` from ``lo``, ``dims`` cells per axis) lists in
+    ``cface[cstart[c]:cstart[c + 1]]`` the faces whose bounding boxes meet it. From the
+    point's cell (clamped into the grid) the cells are visited ring by ring (Chebyshev
+    distance ``r``); a cell farther from the point than the best distance so far is
+    skipped, and the search ends when every cell beyond ring ``r`` is farther than it
+    (or none is left). A point not settled within ``max_ring`` rings (far from the
+    surface) gets face ``-1``, for the caller's search. Per face the closest point is
+    :func:`_closest_kernel`'s, with the same arithmetic; of equal distances the lowest
+    face id wins. ``slack`` absorbs
+    the rounding of the cell bounds. Returns the point count, or ``STOPPED``.
+    """
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    for i in range(pts.shape[0]):
+        if (i % POLL) == 0 and stop[0] != 0:
+            return STOPPED
+        px, py, pz = pts[i, 0], pts[i, 1], pts[i, 2]
+        cx = min(max(int(np.floor((px - lo[0]) / h)), 0), nx - 1)
+        cy = min(max(int(np.floor((py - lo[1]) / h)), 0), ny - 1)
+        cz = min(max(int(np.floor((pz - lo[2]) / h)), 0), nz - 1)
+        best = np.inf
+        bf = -1
+        bx, by, bz = 0.0, 0.0, 0.0
+        r = 0
+        while True:
+            for iz in range(max(cz - r, 0), min(cz + r, nz - 1) + 1):
+                for iy in range(max(cy - r, 0), min(cy + r, ny - 1) + 1):
+                    for ix in range(max(cx - r, 0), min(cx + r, nx - 1) + 1):
+                        if max(abs(ix - cx), abs(iy - cy), abs(iz - cz)) != r:
+                            continue
+                        x0, y0, z0 = lo[0] + ix * h, lo[1] + iy * h, lo[2] + iz * h
+                        ex = max(x0 - px, 0.0, px - (x0 + h))
+                        ey = max(y0 - py, 0.0, py - (y0 + h))
+                        ez = max(z0 - pz, 0.0, pz - (z0 + h))
+                        if np.sqrt(ex * ex + ey * ey + ez * ez) > best + slack:
+                            continue
+                        c = (iz * ny + iy) * nx + ix
+                        for e in range(cstart[c], cstart[c + 1]):
+                            f = cface[e]
+                            ax, ay, az = tri[f, 0, 0], tri[f, 0, 1], tri[f, 0, 2]
+                            abx, aby, abz = tri[f, 1, 0] - ax, tri[f, 1, 1] - ay, tri[f, 1, 2] - az
+                            acx, acy, acz = tri[f, 2, 0] - ax, tri[f, 2, 1] - ay, tri[f, 2, 2] - az
+                            apx, apy, apz = px - ax, py - ay, pz - az
+                            d1 = abx * apx + aby * apy + abz * apz
+                            d2 = acx * apx + acy * apy + acz * apz
+                            if d1 <= 0.0 and d2 <= 0.0:
+                                v, w = 0.0, 0.0
+                            else:
+                                bpx, bpy, bpz = apx - abx, apy - aby, apz - abz
+                                d3 = abx * bpx + aby * bpy + abz * bpz
+                                d4 = acx * bpx + acy * bpy + acz * bpz
+                                if d3 >= 0.0 and d4 <= d3:
+                                    v, w = 1.0, 0.0
+                                else:
+                                    vc = d1 * d4 - d3 * d2
+                                    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+                                        v, w = d1 / (d1 - d3), 0.0
+                                    else:
+                                        cpx, cpy, cpz = apx - acx, apy - acy, apz - acz
+                                        d5 = abx * cpx + aby * cpy + abz * cpz
+                                        d6 = acx * cpx + acy * cpy + acz * cpz
+                                        if d6 >= 0.0 and d5 <= d6:
+                                            v, w = 0.0, 1.0
+                                        else:
+                                            vb = d5 * d2 - d1 * d6
+                                            if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+                                                v, w = 0.0, d2 / (d2 - d6)
+                                            else:
+                                                va = d3 * d6 - d5 * d4
+                                                if (va <= 0.0 and d4 - d3 >= 0.0
+                                                        and d5 - d6 >= 0.0):
+                                                    w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+                                                    v = 1.0 - w
+                                                else:
+                                                    den = 1.0 / (va + vb + vc)
+                                                    v, w = vb * den, vc * den
+                            qx = ax + v * abx + w * acx
+                            qy = ay + v * aby + w * acy
+                            qz = az + v * abz + w * acz
+                            d = np.sqrt((qx - px) ** 2 + (qy - py) ** 2 + (qz - pz) ** 2)
+                            if d < best or (d == best and f < bf):
+                                best, bf, bx, by, bz = d, f, qx, qy, qz
+            # every cell beyond ring r is at least this far from the point
+            bound = np.inf
+            if cx - r > 0:
+                bound = min(bound, px - (lo[0] + (cx - r) * h))
+            if cx + r + 1 < nx:
+                bound = min(bound, lo[0] + (cx + r + 1) * h - px)
+            if cy - r > 0:
+                bound = min(bound, py - (lo[1] + (cy - r) * h))
+            if cy + r + 1 < ny:
+                bound = min(bound, lo[1] + (cy + r + 1) * h - py)
+            if cz - r > 0:
+                bound = min(bound, pz - (lo[2] + (cz - r) * h))
+            if cz + r + 1 < nz:
+                bound = min(bound, lo[2] + (cz + r + 1) * h - pz)
+            if bound == np.inf or bound > best + slack:
+                break
+            if r >= max_ring:
+                bf = -1
+                break
+            r += 1
+        out[i, 0], out[i, 1], out[i, 2] = bx, by, bz
+        dist[i] = best
+        face[i] = bf
+    return pts.shape[0]
+
+
 # The loaders hand the kernels out with the stop flag bound: a SIGTERM (or a batch
 # job's timeout) makes a running loop return and the call raise KeyboardInterrupt.
 numba_frame_kernel = with_stop(numba_frame_kernel)  # type: ignore[assignment]
 numba_closest_kernel = with_stop(numba_closest_kernel)  # type: ignore[assignment]
 numba_points_kernel = with_stop(numba_points_kernel)  # type: ignore[assignment]
+numba_grid_kernel = with_stop(numba_grid_kernel)  # type: ignore[assignment]

@@ -15,6 +15,14 @@ triangle. A query is exact, not a nearest-centroid guess:
    :func:`trimesh.triangles.closest_point`, vectorised over all pairs); of equal
    distances the lowest face id wins.
 
+Queries of many points (``GRID_MIN_POINTS``) go, when numba is installed, to one
+compiled call instead (:func:`fabkit.geometry._kernels._grid_kernel`): a uniform grid of
+cells lists the faces whose bounding boxes meet each cell; from a point's cell the
+cells are visited ring by ring, skipping those farther than the best face so far,
+until no cell left can hold a closer face. It evaluates the same closest points with
+the same arithmetic and tie rule, so it returns the same arrays; points not settled
+within ``GRID_RINGS`` rings (far from the surface) go on to the k-d tree search.
+
 Points still open at ``k = MAX_CANDIDATES`` (far from the surface, or a mesh of very
 uneven triangles) take every face whose centroid lies within ``ub + r_max`` (one ball
 query; evaluated in groups of bounded size). Without numba, those go to the fallback
@@ -28,7 +36,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from fabkit.geometry._kernels import numba_closest_kernel
+from fabkit.geometry._kernels import numba_closest_kernel, numba_grid_kernel
 
 __all__ = ["FaceLocator"]
 
@@ -41,6 +49,14 @@ MAX_CANDIDATES = 64
 MAX_PAIRS = 2_000_000
 #: Query points per chunk (bounds the candidate arrays).
 CHUNK = 4096
+#: Queries of at least this many points use the compiled grid search (when numba is
+#: installed): its grid is built on first use, which few points do not repay.
+GRID_MIN_POINTS = 2048
+#: Largest number of grid cells, and of cell entries, per face.
+GRID_CELLS = 8
+#: Rings of cells the grid search visits around a point's cell before it hands the
+#: point (far from the surface) to the k-d tree search.
+GRID_RINGS = 2
 
 
 class FaceLocator:
@@ -84,10 +100,65 @@ class FaceLocator:
         closest = np.empty((q, 3))
         dist = np.empty(q)
         face = np.empty(q, np.int64)
+        kernel = numba_grid_kernel()
+        if kernel is not None and q >= GRID_MIN_POINTS and bool(np.isfinite(points).all()):
+            g = self._grid()
+            pts = np.ascontiguousarray(points, dtype=np.float64)
+            kernel(self._tri, g[0], g[1], g[2], g[3], g[4], g[5], GRID_RINGS, pts, closest,
+                   dist, face)
+            far = np.flatnonzero(face < 0)  # not settled near their cell: the k-d tree
+            for lo in range(0, len(far), CHUNK):
+                i = far[lo:lo + CHUNK]
+                closest[i], dist[i], face[i] = self._query(pts[i])
+            return closest, dist, face
         for lo in range(0, q, CHUNK):
             sl = slice(lo, min(lo + CHUNK, q))
             closest[sl], dist[sl], face[sl] = self._query(points[sl])
         return closest, dist, face
+
+    def _grid(self) -> tuple[Any, ...]:
+        """The uniform grid of the compiled search (built on first use): ``(lo (3,), h,
+        dims (3,), cstart (cells + 1,), cface, slack)``; cell ``c`` lists the faces whose
+        bounding boxes meet it, in ``cface[cstart[c]:cstart[c + 1]]``.
+
+        The cell side starts at twice the median bounding-box extent of the faces (a
+        face meets at most 8 cells) and grows while the grid would hold more than
+        ``GRID_CELLS`` cells or entries per face."""
+        got: tuple[Any, ...] | None = getattr(self, "_grid_cache", None)
+        if got is not None:
+            return got
+        bmin, bmax = self._tri.min(axis=1), self._tri.max(axis=1)
+        lo = bmin.min(axis=0)
+        ext = np.maximum(bmax.max(axis=0) - lo, 0.0)
+        m = len(self._tri)
+        h = max(2.0 * float(np.median((bmax - bmin).max(axis=1))),
+                1e-9 * float(ext.max()), 1e-300)
+        while True:
+            dims = np.maximum(np.floor(ext / h).astype(np.int64) + 1, 1)
+            c0 = np.clip(np.floor((bmin - lo) / h).astype(np.int64), 0, dims - 1)
+            c1 = np.clip(np.floor((bmax - lo) / h).astype(np.int64), 0, dims - 1)
+            span = c1 - c0 + 1
+            count = span.prod(axis=1)
+            if (float(dims.prod()) <= GRID_CELLS * m + 64
+                    and float(count.sum()) <= GRID_CELLS * m + 64):
+                break
+            h *= 1.5
+        total = int(count.sum())
+        owner = np.repeat(np.arange(m, dtype=np.int64), count)
+        local = np.arange(total, dtype=np.int64) - np.repeat(np.cumsum(count) - count, count)
+        sx, sy = span[owner, 0], span[owner, 1]
+        ix = c0[owner, 0] + local % sx
+        iy = c0[owner, 1] + (local // sx) % sy
+        iz = c0[owner, 2] + local // (sx * sy)
+        cell = (iz * dims[1] + iy) * dims[0] + ix
+        order = np.argsort(cell, kind="stable")
+        cstart = np.zeros(int(dims.prod()) + 1, np.int64)
+        np.cumsum(np.bincount(cell, minlength=int(dims.prod())), out=cstart[1:])
+        scale = float(np.abs(lo).max() + ext.max())
+        got = (np.ascontiguousarray(lo, dtype=np.float64), float(h), dims, cstart,
+               np.ascontiguousarray(owner[order]), 1e-12 * scale + 1e-9 * h)
+        self._grid_cache = got
+        return got
 
     def _exact(self, fid: NDArray[np.int64], pts: NDArray[np.float64]
                ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

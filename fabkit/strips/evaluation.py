@@ -314,55 +314,36 @@ def _curvature_maxima(ss: list[Strip]) -> tuple[list[float], list[float]]:
 
 def _facing_edges(pairs: list[tuple[Strip, Strip]]
                   ) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
-    """The facing edges ``(_facing_edge(a, b), _facing_edge(b, a))`` of every pair, with
-    one k-d tree of all panels' centre points and one query.
+    """The facing edges ``(_facing_edge(a, b), _facing_edge(b, a))`` of every pair.
 
-    Each panel's centre line sits in its own slot of the tree, shifted along x far enough
-    that a point's nearest centre is always in its own slot's panel; the shift only
-    chooses the nearest ruling (ties closer than the rounding of the shifted coordinates,
-    ~1e-16 of the shift, may pick the other of two equidistant rulings), the side votes
-    are computed from the given coordinates.
+    The same vote as :func:`_facing_edge` (one k-d tree per panel, kept across pairs),
+    counted in two halves: every other centre point of ``b`` first, the rest only where
+    the first half leaves the outcome open (the sum of the ``m`` votes is decided once
+    it is farther from the threshold than the votes left, which for side-by-side
+    panels, all voting alike, it is after half of them). A sum of ±1 and 0 is exact in
+    any order, so the sides are the ones of the full vote.
     """
     from scipy.spatial import cKDTree
 
-    if not pairs:
-        return []
-    slot: dict[int, int] = {}
-    panels: list[Strip] = []
-    for a, b in pairs:
-        for s in (a, b):
-            if id(s) not in slot:
-                slot[id(s)] = len(panels)
-                panels.append(s)
-    n = np.array([len(s) for s in panels], np.int64)
-    off = np.concatenate([[0], np.cumsum(n)])
-    C = np.concatenate([s.center for s in panels])
-    lo = C.min(axis=0)
-    span = float(np.linalg.norm(C.max(axis=0) - lo))
-    pitch = 3.0 * span + 1.0
-    xs = pitch * np.arange(len(panels))
-    grp = np.repeat(np.arange(len(panels)), n)
-    shifted = C - lo
-    shifted[:, 0] += xs[grp]
-    tree = cKDTree(shifted)
-    # query q: the centre of panel "of" against the panel "into" (whose edge is chosen)
-    into = np.array([slot[id(x)] for a, b in pairs for x in (a, b)], np.int64)
-    of = np.array([slot[id(x)] for a, b in pairs for x in (b, a)], np.int64)
-    qn = n[of]
-    src = np.concatenate([np.arange(off[o], off[o + 1]) for o in of])
-    owner = np.repeat(into, qn)
-    Q = C[src] - lo
-    Q[:, 0] += xs[owner]
-    _, j = tree.query(Q)
-    j = np.asarray(j, dtype=np.int64)
-    L = np.concatenate([s.left for s in panels])
-    R = np.concatenate([s.right for s in panels])
-    side = _dot(C[src] - C[j], L[j] - R[j])
-    qs = np.concatenate([[0], np.cumsum(qn)[:-1]])
-    votes = np.add.reduceat(np.sign(side), qs)
-    edge = [panels[t].left if v >= 0 else panels[t].right
-            for t, v in zip(into.tolist(), votes.tolist(), strict=True)]
-    return [(edge[2 * q], edge[2 * q + 1]) for q in range(len(pairs))]
+    trees: dict[int, Any] = {}
+
+    def side(a: Strip, b: Strip) -> NDArray[np.float64]:
+        tree = trees.get(id(a))
+        if tree is None:
+            tree = trees[id(a)] = cKDTree(a.center)
+        first = b.center[::2]
+        _, j = tree.query(first)
+        vote = float(np.sum(np.sign(_dot(first - a.center[j], a.left[j] - a.right[j]))))
+        rest = len(b.center) - len(first)
+        if not (vote - rest >= 0 or vote + rest < 0):  # open: count the other half
+            second = b.center[1::2]
+            _, j = tree.query(second)
+            vote += float(np.sum(np.sign(_dot(second - a.center[j],
+                                              a.left[j] - a.right[j]))))
+        return a.left if vote >= 0 else a.right
+
+    return [(side(a, b), side(b, a)) for a, b in pairs]
+
 
 def _facing_edge(a: Strip, b: Strip, trees: dict[int, Any] | None = None
                  ) -> tuple[NDArray[np.float64], float]:
