@@ -99,7 +99,13 @@ def test_locate_without_the_fallback_is_exact_too(monkeypatch):
     assert np.all(d[np.arange(len(p)), face] <= d.min(axis=1) + 1e-12)
 
 
-def test_closest_crossings_match_the_all_pairs_scan():
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "kdtree"])
+def test_closest_crossings_match_the_all_pairs_scan(compiled, monkeypatch):
+    # the compiled window scan (numba) and the k-d tree pair (without it)
+    if compiled:
+        pytest.importorskip("numba")
+    else:
+        monkeypatch.setattr(ST, "numba_crossings_kernel", lambda: None)
     rng = np.random.default_rng(11)
     x = np.linspace(0, 10, 80)
     Ea = np.stack([x, 0.05 * np.sin(x), np.zeros_like(x)], 1)
@@ -122,3 +128,27 @@ def test_closest_crossings_match_the_all_pairs_scan():
     assert np.allclose(dist[found], dr[found], rtol=0, atol=1e-12)
     assert np.allclose(D[found], Dall[np.arange(len(jr)), jr][found], rtol=0, atol=1e-12)
     assert np.all(np.isinf(dist[~found]))
+
+
+def test_many_seams_compiled_equal_the_k_d_tree_path(monkeypatch):
+    # seams of different reaches side by side, one of them empty and one a single
+    # point: the compiled scan and the k-d tree path choose the same segments, bit for bit
+    pytest.importorskip("numba")
+    rng = np.random.default_rng(2)
+    Ea, Eb, seam_a, starts_b = [], [], [], [0]
+    for s, (ka, kb) in enumerate([(60, 90), (40, 0), (50, 1), (70, 55)]):
+        x = np.linspace(0, 10, ka) + 30.0 * (s % 2)
+        Ea.append(np.stack([x, 0.05 * np.sin(x) + s, 0.0 * x], 1))
+        xb = np.sort(rng.uniform(-1, 11, kb))
+        Eb.append(np.stack([xb + 30.0 * (s % 2), s + 0.3 + 0.1 * np.cos(xb), 0.02 * xb], 1))
+        seam_a += [s] * ka
+        starts_b.append(starts_b[-1] + kb)
+    Ea, Eb = np.concatenate(Ea), np.concatenate(Eb)
+    t = ST._unit(np.gradient(Ea, axis=0))
+    args = (Ea, t, Eb, np.array(seam_a), np.array(starts_b), np.array([0.6, 0.5, 0.4, 0.35]))
+    got = ST._closest_crossings_many(*args)
+    monkeypatch.setattr(ST, "numba_crossings_kernel", lambda: None)
+    ref = ST._closest_crossings_many(*args)
+    assert np.isfinite(ref[1][:60]).sum() > 20 and np.isfinite(ref[1][150:]).sum() > 20
+    for x, y in zip(got, ref, strict=True):
+        assert np.array_equal(x, y)

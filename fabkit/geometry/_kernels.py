@@ -23,8 +23,8 @@ from fabkit._util.stop import POLL, STOP, STOPPED, with_stop
 if TYPE_CHECKING:  # pragma: no cover
     from fabkit.geometry.geodesic_frames import GeodesicFrames
 
-__all__ = ["numba_closest_kernel", "numba_frame_kernel", "numba_grid_kernel",
-           "numba_points_kernel", "numba_walk_kernel", "run_walk_kernel"]
+__all__ = ["numba_closest_kernel", "numba_crossings_kernel", "numba_frame_kernel",
+           "numba_grid_kernel", "numba_points_kernel", "numba_walk_kernel", "run_walk_kernel"]
 
 def numba_walk_kernel() -> Any:
     """The jitted walk kernel, or None when numba is not installed."""
@@ -459,9 +459,71 @@ def _grid_kernel(tri: Any, lo: Any, h: float, dims: Any, cstart: Any, cface: Any
     return pts.shape[0]
 
 
+def numba_crossings_kernel() -> Any:
+    """The jitted search of closest plane crossings along polylines, or None."""
+    return njit_or_none(_crossings_kernel)
+
+
+def _crossings_kernel(Ea: Any, t: Any, Eb: Any, seam_a: Any, axis: Any, radius: Any,
+                      gstart: Any, order: Any, key: Any, best_g: Any, stop: Any) -> int:
+    """For each point ``Ea[i]`` of seam ``s = seam_a[i]``: the segment ``g`` (joining
+    ``Eb[g]`` and ``Eb[g + 1]``) of that seam whose crossing with the plane through
+    ``Ea[i]`` normal to ``t[i]`` is closest to it; ``best_g[i] = -1`` where none
+    crosses within the window.
+
+    The seam's segments are ``order[gstart[s]:gstart[s + 1]]``, sorted by ``key``, the
+    coordinate ``axis[s]`` of their midpoints; only those whose key is within
+    ``radius[s]`` (the reach plus the longest half segment, with a margin) of the
+    point's can cross within the reach, and they are scanned. Distances with the
+    arithmetic of ``evaluation._crossings`` (the plane's signed distances of the two
+    ends, the crossing by linear interpolation); of equal distances the lowest ``g``
+    wins. Returns the point count, or ``STOPPED``.
+    """
+    for i in range(Ea.shape[0]):
+        if (i % POLL) == 0 and stop[0] != 0:
+            return STOPPED
+        s = seam_a[i]
+        lo, hi = gstart[s], gstart[s + 1]
+        best_g[i] = -1
+        if lo == hi:
+            continue
+        px, py, pz = Ea[i, 0], Ea[i, 1], Ea[i, 2]
+        tx, ty, tz = t[i, 0], t[i, 1], t[i, 2]
+        c = Ea[i, axis[s]]
+        r = radius[s]
+        a, b = lo, hi
+        while a < b:  # the first key >= c - r
+            m = (a + b) // 2
+            if key[m] < c - r:
+                a = m + 1
+            else:
+                b = m
+        best = np.inf
+        bg = -1
+        e = a
+        while e < hi and key[e] <= c + r:
+            g = order[e]
+            bx, by, bz = Eb[g, 0] - px, Eb[g, 1] - py, Eb[g, 2] - pz
+            ex, ey, ez = Eb[g + 1, 0] - px, Eb[g + 1, 1] - py, Eb[g + 1, 2] - pz
+            s1 = bx * tx + by * ty + bz * tz
+            s2 = ex * tx + ey * ty + ez * tz
+            if s1 * s2 <= 0.0 and s1 != s2:
+                lam = s1 / (s1 - s2)
+                dx = bx + lam * (Eb[g + 1, 0] - Eb[g, 0])
+                dy = by + lam * (Eb[g + 1, 1] - Eb[g, 1])
+                dz = bz + lam * (Eb[g + 1, 2] - Eb[g, 2])
+                d = np.sqrt(dx * dx + dy * dy + dz * dz)
+                if d < best or (d == best and g < bg):
+                    best, bg = d, g
+            e += 1
+        best_g[i] = bg
+    return Ea.shape[0]
+
+
 # The loaders hand the kernels out with the stop flag bound: a SIGTERM (or a batch
 # job's timeout) makes a running loop return and the call raise KeyboardInterrupt.
 numba_frame_kernel = with_stop(numba_frame_kernel)  # type: ignore[assignment]
 numba_closest_kernel = with_stop(numba_closest_kernel)  # type: ignore[assignment]
 numba_points_kernel = with_stop(numba_points_kernel)  # type: ignore[assignment]
 numba_grid_kernel = with_stop(numba_grid_kernel)  # type: ignore[assignment]
+numba_crossings_kernel = with_stop(numba_crossings_kernel)  # type: ignore[assignment]

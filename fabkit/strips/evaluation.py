@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 from fabkit._util.arrays import dot as _dot
 from fabkit._util.arrays import unit as _unit
 from fabkit.errors import InvalidInput
+from fabkit.geometry._kernels import numba_crossings_kernel
 from fabkit.strips.strip import ACROSS, Strip, _spaced
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -470,6 +471,10 @@ def _closest_crossings_many(Ea: NDArray[np.float64], t: NDArray[np.float64],
     shift = np.zeros((n_seams, 3))
     shift[:, 0] = pitch * np.arange(n_seams)
     margin = 1e-12 * (pitch * n_seams + span)
+    kernel = numba_crossings_kernel()
+    if kernel is not None:  # one compiled scan, each point's window of segments
+        return _closest_crossings_compiled(kernel, Ea, t, Eb, seam_a, starts_b, reach,
+                                           gseg, seam_g, mid, full)
     tree_b = cKDTree(mid - lo + shift[seam_g])
     todo = np.flatnonzero(has[seam_a])
     for last in (False, True):
@@ -497,6 +502,47 @@ def _closest_crossings_many(Ea: NDArray[np.float64], t: NDArray[np.float64],
         radius = full
     far = d_best > reach[seam_a]  # treated as no crossing, like a scan would decide
     j_best[far], d_best[far], D_best[far] = 0, np.inf, 0.0
+    return j_best, d_best, D_best
+
+
+def _closest_crossings_compiled(kernel: Any, Ea: NDArray[np.float64], t: NDArray[np.float64],
+                                Eb: NDArray[np.float64], seam_a: NDArray[np.int64],
+                                starts_b: NDArray[np.int64], reach: NDArray[np.float64],
+                                gseg: NDArray[np.int64], seam_g: NDArray[np.int64],
+                                mid: NDArray[np.float64], full: NDArray[np.float64]
+                                ) -> tuple[NDArray[np.int64], NDArray[np.float64],
+                                           NDArray[np.float64]]:
+    """:func:`_closest_crossings_many` by the compiled scan
+    (:func:`fabkit.geometry._kernels._crossings_kernel`): per seam its segments sorted
+    by the midpoint coordinate along the seam's longest extent, each point scanning
+    those within ``full`` (reach + longest half segment) of its own coordinate, the
+    only ones whose crossings can lie within the reach. The offsets and distances of
+    the chosen segments are then computed by :func:`_crossings`, as the k-d tree path
+    computes them."""
+    n_seams = len(reach)
+    axis = np.zeros(n_seams, np.int64)
+    for s in np.unique(seam_g).tolist():
+        e = Eb[starts_b[s]:starts_b[s + 1]]
+        axis[s] = int(np.argmax(e.max(axis=0) - e.min(axis=0)))
+    key = mid[np.arange(len(gseg)), axis[seam_g]]
+    order = np.lexsort((key, seam_g))
+    gstart = np.searchsorted(seam_g[order], np.arange(n_seams + 1))
+    best_g = np.empty(len(Ea), np.int64)
+    kernel(np.ascontiguousarray(Ea), np.ascontiguousarray(t), np.ascontiguousarray(Eb),
+           np.ascontiguousarray(seam_a, dtype=np.int64), axis,
+           np.ascontiguousarray(full, dtype=np.float64), gstart.astype(np.int64),
+           np.ascontiguousarray(gseg[order], dtype=np.int64),
+           np.ascontiguousarray(key[order]), best_g)
+    k = len(Ea)
+    j_best = np.zeros(k, np.int64)
+    d_best = np.full(k, np.inf)
+    D_best = np.zeros((k, 3))
+    i = np.flatnonzero(best_g >= 0)
+    D, d = _crossings(Ea, t, Eb, i, best_g[i])
+    ok = d <= reach[seam_a[i]]  # farther counts as no crossing, as in the k-d tree path
+    i = i[ok]
+    j_best[i] = best_g[i] - starts_b[seam_a[i]]
+    d_best[i], D_best[i] = d[ok], D[ok]
     return j_best, d_best, D_best
 
 
