@@ -415,8 +415,12 @@ def test_batched_curvature_and_facing_edges_equal_each_panels_own():
     trees: dict = {}
     each = [(ST._facing_edge(a, b, trees)[0], ST._facing_edge(b, a, trees)[0])
             for a, b in pairs]
-    together = ST._facing_edges(pairs)
+    together = ST._facing_edges(pairs)  # compiled nearest rulings (with numba)
     assert all(x[0] is y[0] and x[1] is y[1] for x, y in zip(each, together, strict=True))
+    with pytest.MonkeyPatch.context() as mp:  # the k-d tree vote in two halves
+        mp.setattr(ST, "numba_nearest_kernel", lambda: None)
+        halves = ST._facing_edges(pairs)
+    assert all(x[0] is y[0] and x[1] is y[1] for x, y in zip(each, halves, strict=True))
     assert {id(e[0]) for e in together} != {id(p[0].left) for p in pairs}  # both sides occur
 
 

@@ -24,7 +24,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from fabkit.geometry.geodesic_frames import GeodesicFrames
 
 __all__ = ["numba_closest_kernel", "numba_crossings_kernel", "numba_frame_kernel",
-           "numba_grid_kernel", "numba_points_kernel", "numba_walk_kernel", "run_walk_kernel"]
+           "numba_grid_kernel", "numba_nearest_kernel", "numba_points_kernel",
+           "numba_walk_kernel", "run_walk_kernel"]
 
 def numba_walk_kernel() -> Any:
     """The jitted walk kernel, or None when numba is not installed."""
@@ -520,10 +521,63 @@ def _crossings_kernel(Ea: Any, t: Any, Eb: Any, seam_a: Any, axis: Any, radius: 
     return Ea.shape[0]
 
 
+def numba_nearest_kernel() -> Any:
+    """The jitted nearest-point search along sorted point sets, or None."""
+    return njit_or_none(_nearest_kernel)
+
+
+def _nearest_kernel(P: Any, axis: Any, pstart: Any, order: Any, key: Any, Q: Any,
+                    owner: Any, near: Any, stop: Any) -> int:
+    """For each query point ``Q[i]``: the nearest point of set ``s = owner[i]``.
+
+    Set ``s`` is ``P[order[pstart[s]:pstart[s + 1]]]``, sorted by ``key``, its points'
+    coordinate ``axis[s]``. From the query's place in that order the scan goes both
+    ways and stops on each side where the key alone is farther than the best distance
+    so far (a lower bound of the distance), so the answer is exact; of equidistant
+    points the lowest index into ``P`` wins. ``near[i]`` is an index into ``P``.
+    Returns the query count, or ``STOPPED``.
+    """
+    for i in range(Q.shape[0]):
+        if (i % POLL) == 0 and stop[0] != 0:
+            return STOPPED
+        s = owner[i]
+        lo, hi = pstart[s], pstart[s + 1]
+        qx, qy, qz = Q[i, 0], Q[i, 1], Q[i, 2]
+        c = Q[i, axis[s]]
+        a, b = lo, hi
+        while a < b:  # the first key >= c
+            m = (a + b) // 2
+            if key[m] < c:
+                a = m + 1
+            else:
+                b = m
+        best = np.inf
+        bj = -1
+        e = a
+        while e < hi and key[e] - c <= best:
+            g = order[e]
+            dx, dy, dz = P[g, 0] - qx, P[g, 1] - qy, P[g, 2] - qz
+            d = np.sqrt(dx * dx + dy * dy + dz * dz)
+            if d < best or (d == best and g < bj):
+                best, bj = d, g
+            e += 1
+        e = a - 1
+        while e >= lo and c - key[e] <= best:
+            g = order[e]
+            dx, dy, dz = P[g, 0] - qx, P[g, 1] - qy, P[g, 2] - qz
+            d = np.sqrt(dx * dx + dy * dy + dz * dz)
+            if d < best or (d == best and g < bj):
+                best, bj = d, g
+            e -= 1
+        near[i] = bj
+    return Q.shape[0]
+
+
 # The loaders hand the kernels out with the stop flag bound: a SIGTERM (or a batch
 # job's timeout) makes a running loop return and the call raise KeyboardInterrupt.
 numba_frame_kernel = with_stop(numba_frame_kernel)  # type: ignore[assignment]
 numba_closest_kernel = with_stop(numba_closest_kernel)  # type: ignore[assignment]
 numba_points_kernel = with_stop(numba_points_kernel)  # type: ignore[assignment]
 numba_grid_kernel = with_stop(numba_grid_kernel)  # type: ignore[assignment]
+numba_nearest_kernel = with_stop(numba_nearest_kernel)  # type: ignore[assignment]
 numba_crossings_kernel = with_stop(numba_crossings_kernel)  # type: ignore[assignment]

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from fabkit._util.arrays import dot as _dot
 from fabkit._util.arrays import unit as _unit
 from fabkit.errors import InvalidInput
-from fabkit.geometry._kernels import numba_crossings_kernel
+from fabkit.geometry._kernels import numba_crossings_kernel, numba_nearest_kernel
 from fabkit.strips.strip import ACROSS, Strip, _spaced
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -324,6 +324,9 @@ def _facing_edges(pairs: list[tuple[Strip, Strip]]
     panels, all voting alike, it is after half of them). A sum of ±1 and 0 is exact in
     any order, so the sides are the ones of the full vote.
     """
+    kernel = numba_nearest_kernel()
+    if kernel is not None and pairs:
+        return _facing_edges_compiled(kernel, pairs)
     from scipy.spatial import cKDTree
 
     trees: dict[int, Any] = {}
@@ -344,6 +347,45 @@ def _facing_edges(pairs: list[tuple[Strip, Strip]]
         return a.left if vote >= 0 else a.right
 
     return [(side(a, b), side(b, a)) for a, b in pairs]
+
+
+def _facing_edges_compiled(kernel: Any, pairs: list[tuple[Strip, Strip]]
+                           ) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
+    """:func:`_facing_edges` with the nearest rulings from one compiled call
+    (:func:`fabkit.geometry._kernels._nearest_kernel`: each panel's centre points sorted
+    along its longest extent, an exact scan outward from the query's place) and every
+    vote counted in full. Of two rulings exactly as near the lowest is taken, where the
+    k-d tree's pick is unspecified; the votes are those of :func:`_facing_edge`."""
+    slot: dict[int, int] = {}
+    panels: list[Strip] = []
+    for a, b in pairs:
+        for s in (a, b):
+            if id(s) not in slot:
+                slot[id(s)] = len(panels)
+                panels.append(s)
+    n = np.array([len(s) for s in panels], np.int64)
+    off = np.concatenate([[0], np.cumsum(n)])
+    C = np.concatenate([s.center for s in panels])
+    axis = np.array([int(np.argmax(s.center.max(axis=0) - s.center.min(axis=0)))
+                     for s in panels], np.int64)
+    grp = np.repeat(np.arange(len(panels)), n)
+    key = C[np.arange(len(C)), axis[grp]]
+    order = np.lexsort((key, grp))
+    # query q: the centre points of panel "of" against the panel "into" (whose edge)
+    into = np.array([slot[id(x)] for a, b in pairs for x in (a, b)], np.int64)
+    of = np.array([slot[id(x)] for a, b in pairs for x in (b, a)], np.int64)
+    src = np.concatenate([np.arange(off[o], off[o + 1]) for o in of])
+    owner = np.repeat(into, n[of])
+    near = np.empty(len(src), np.int64)
+    Q = C[src]
+    kernel(C, axis, off, np.ascontiguousarray(order, dtype=np.int64),
+           np.ascontiguousarray(key[order]), Q, owner, near)
+    across = np.concatenate([s.left - s.right for s in panels])
+    side = _dot(Q - C[near], across[near])
+    votes = np.add.reduceat(np.sign(side), np.concatenate([[0], np.cumsum(n[of])[:-1]]))
+    edge = [panels[t].left if v >= 0 else panels[t].right
+            for t, v in zip(into.tolist(), votes.tolist(), strict=True)]
+    return [(edge[2 * q], edge[2 * q + 1]) for q in range(len(pairs))]
 
 
 def _facing_edge(a: Strip, b: Strip, trees: dict[int, Any] | None = None
