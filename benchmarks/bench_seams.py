@@ -14,9 +14,12 @@ other work, load average about 8 then: wall times were several times an idle
 machine's); it is printed beside today's figure, not re-run. CPU time of the process
 is printed beside wall time, since it depends less on the load.
 
-The code of the git revisions PREVIOUS_REVS (before this wave; before the batched seams)
-is re-run in a fresh interpreter in the same run and its ratio printed; CPU time of each
-part of evaluate is printed too.
+The code of the git revisions PREVIOUS_REVS (before this wave; before the batched seams;
+main before the compiled seams: batched curvature, grid locate, compiled crossings and
+nearest rulings) is re-run in a fresh interpreter in the same run and its ratio printed
+(``--previous`` picks them); CPU time of each part of evaluate is printed too. The first
+evaluate on a surface also builds the grid of its compiled point location (once per
+surface); its time is printed beside the best of the repeats.
 
 Run: ``PYTHONPATH=$PWD /work/venv/bin/python benchmarks/bench_seams.py [--repeat 3]``
 """
@@ -32,13 +35,17 @@ import numpy as np
 from fabkit import strips as S
 from fabkit.geometry.builtin import roof
 from fabkit.geometry.geodesics import trace_geodesics
-from fabkit.strips import evaluation as ST
+
+try:
+    from fabkit.strips import evaluation as ST
+except ImportError:  # the code of a previous revision, re-run by this script (panels())
+    from fabkit.strips import strip as ST  # type: ignore[no-redef]
 
 BASELINE_S = 199.9
 BASELINE_DATE = "2026-12-17"
 #: previous code re-run in the same run: main before #26's second wave, and main before
 #: the batched seams (one k-d tree pair for all seams)
-PREVIOUS_REVS = "e761706,4350f09"
+PREVIOUS_REVS = "e761706,4350f09,1890024"
 
 _PREVIOUS = """
 import json, sys, time
@@ -138,6 +145,9 @@ def main() -> None:
             s.__dict__.pop("_ruled_cache", None)
         return S.evaluate(ss, surf)
 
+    t0, c0 = time.perf_counter(), time.process_time()
+    fresh_evaluate()  # builds the grid of the surface's point location
+    t_first, c_first = time.perf_counter() - t0, time.process_time() - c0
     t_eval, c_eval, ev = best_of(fresh_evaluate, args.repeat)
     t_seams, c_seams, seams = best_of(lambda: [ST._seam(a, b, surf) for a, b in pairs],
                                       args.repeat)  # one seam at a time
@@ -151,6 +161,8 @@ def main() -> None:
     print(f"evaluate (public): best {t_eval:.3f} s wall, {c_eval:.3f} s CPU   [goal < 2 s]  "
           f"baseline (main, measured {BASELINE_DATE}) {BASELINE_S:.1f} s  ratio "
           f"{t_eval / BASELINE_S:.3f}x")
+    print(f"  first evaluate on this surface (builds its locate grid): {t_first:.3f} s wall, "
+          f"{c_first:.3f} s CPU")
     for rev in [r for r in args.previous.split(",") if r]:
         from pathlib import Path
 
@@ -171,13 +183,9 @@ def main() -> None:
     for s in ss:
         s.__dict__.pop("_ruled_cache", None)
     c0 = time.process_time()
-    for s in ss:
-        s.gaussian_extreme()
-        s.gaussian_curvature()
+    ST._curvature_maxima(ss)
     c1 = time.process_time()
-    trees: dict = {}
-    edges = [(ST._facing_edge(a, b, trees)[0], ST._facing_edge(b, a, trees)[0])
-             for a, b in pairs]
+    edges = ST._facing_edges(pairs)
     c2 = time.process_time()
     allE = np.concatenate([e[0] for e in edges])
     loc = surf.locate(allE)
