@@ -161,7 +161,10 @@ def test_binormal_twist_on_the_refined_rhino_hypar():
     z = 3 − 0.6x − 0.6y + 0.24xy) refined for 0.9 m strips, as ``panels`` does: binormal
     panels across it against the exact −τ_g². Worst ruling per panel, relative to its
     |K|max: measured 4.7 % and 6.0 % through the centre, 10-16 % for the panels that
-    pass near the corners; Loop subdivision (before) 49-59 %: it flattened the saddle."""
+    pass near the corners; Loop subdivision (before) 49-59 %: it flattened the saddle.
+    With the degree-4 jet normals of the input (``jet_normals``, adopted by the refined
+    mesh) 1.4 % and 1.5 % through the centre, 8.7-11.1 % near the corners (the mesh
+    turns its normal by 0.18 rad per edge)."""
     from pathlib import Path
 
     import trimesh
@@ -185,5 +188,5 @@ def test_binormal_twist_on_the_refined_rhino_hypar():
             tau = np.einsum("ij,jk,ik->i", t, H, np.cross(t, n)) / np.linalg.norm(g, axis=1)
             K = S.binormal(s, c, 0.9).gaussian_curvature()
             worst.append(float(np.abs(K + tau ** 2).max() / (tau ** 2).max()))
-    assert max(worst[2:4]) < 0.10  # the two through the centre (a = 2.5)
-    assert max(worst) < 0.25
+    assert max(worst[2:4]) < 0.05  # the two through the centre (a = 2.5): 3× margin
+    assert max(worst) < 0.15

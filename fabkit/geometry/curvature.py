@@ -68,10 +68,13 @@ __all__ = [
     "CurvatureAt",
     "CurvatureSummary",
     "DirectionStatus",
+    "adopt_jet_normals",
     "asymptotic_directions",
     "conjugate_direction",
     "corner_areas",
     "curvature",
+    "jet_normal_spacing",
+    "jet_normals",
     "max_vertex_normals",
     "normal_curvature",
 ]
@@ -285,52 +288,100 @@ def _rings(surface: Surface, idx: NDArray[np.int64], rings: int) -> tuple[NDArra
 
 
 def _jet(surface: Surface, idx: NDArray[np.int64], guess: NDArray[np.float64], rings: int = 2,
-         iterations: int = 2, chunk: int = 20_000) -> tuple[NDArray[np.float64],
-                                                            NDArray[np.float64]]:
-    """Osculating jets of degree 2 at vertices ``idx``, in chunks (bounded memory)."""
+         iterations: int = 2, chunk: int = 20_000, degree: int = 2,
+         ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Osculating jets of degree ``degree`` at vertices ``idx``, in chunks (bounded memory)."""
     g = np.asarray(guess, dtype=np.float64)
     if len(g) == surface.n_vertices and len(idx) != surface.n_vertices:
         g = g[idx]
+    if degree != 2:
+        chunk = min(chunk, 5_000)          # (b, ~40, 15) design matrices
     if len(idx) <= chunk:
-        return _jet_block(surface, idx, g, rings, iterations)
-    parts = [_jet_block(surface, idx[i:i + chunk], g[i:i + chunk], rings, iterations)
+        return _jet_block(surface, idx, g, rings, iterations, degree)
+    parts = [_jet_block(surface, idx[i:i + chunk], g[i:i + chunk], rings, iterations, degree)
              for i in range(0, len(idx), chunk)]
     return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
 
 
-def _jet_block(surface: Surface, idx: NDArray[np.int64], guess: NDArray[np.float64],
-               rings: int, iterations: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Osculating jets of degree 2 (Cazals & Pouget, SGP 2003) at vertices ``idx``.
+def _monomials(degree: int) -> list[tuple[int, int]]:
+    """Exponents ``(i, j)`` of ``x^i y^j`` up to ``degree``: 1, x, y, x², xy, y², …"""
+    return [(i, d - i) for d in range(degree + 1) for i in range(d, -1, -1)]
 
-    Fits ``z = a x² + b xy + c y² + d x + e y + f`` by least squares to the
-    ``rings``-ring of each vertex, in a frame whose z-axis is the current normal
-    estimate (``guess`` first, then the fitted normal), and returns the fitted
-    unit normals (b, 3) and ambient shape tensors (b, 3, 3) at the vertices, in
-    this module's sign convention.
+
+#: Least neighbours of a degree-4 jet (15 coefficients). The 3-ring of an interior
+#: vertex holds ~37, of a boundary vertex ~20; corners take more rings until they have
+#: this many. Not more: on coarse meshes of curved surfaces (edge/R = 0.2) a wider
+#: neighbourhood costs more in the terms above degree 4 than it gains in conditioning
+#: (boundary normals of jittered cylinders and spheres, n = 9-13: worst 0.2-0.8° with
+#: 20, 0.6-3.8° with 28 or 36).
+JET4_MIN_POINTS = 20
+
+
+def _jet_block(surface: Surface, idx: NDArray[np.int64], guess: NDArray[np.float64],
+               rings: int, iterations: int, degree: int = 2,
+               ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Osculating jets (Cazals & Pouget, SGP 2003) at vertices ``idx``.
+
+    Fits a height function ``z = Σ c_ij x^i y^j`` (``i + j ≤ degree``) by least squares
+    to the ``rings``-ring of each vertex, in a frame whose z-axis is the current normal
+    estimate (``guess`` first, then the fitted normal), and returns the fitted unit
+    normals (b, 3) and ambient shape tensors (b, 3, 3) at the vertices, in this
+    module's sign convention.
+
+    ``degree=2`` (the curvature estimator): ``z = a x² + b xy + c y² + d x + e y + f``
+    on the 2-ring. ``degree=4`` (the normals of strip frames, see
+    :func:`jet_normals`): by Cazals & Pouget a jet of degree n has a normal error of
+    order hⁿ; the degree-2 fit leaves the cubic terms of the height function
+    (a surface whose curvature changes, a paraboloid away from its apex) and, at the
+    boundary, where the neighbours lie on one side, the quartic ones in the normal:
+    0.1-0.4° (median) on jittered paraboloids, hypars, and at the boundary of
+    cylinders at edge/R = 0.1-0.2, against 0.001-0.05° for degree 4 (measured, seeds
+    1, 5, 7, n = 9-13). Degree 4 takes ``rings`` (3) rings, more where fewer than
+    :data:`JET4_MIN_POINTS` neighbours are in reach (boundary, corners).
     """
     v = surface.vertices
-    nb, mask = _rings(surface, idx, rings)
-    few = mask.sum(1) < 6
-    if few.any():
-        nb, mask = _rings(surface, idx, rings + 1)
+    if degree == 2:
+        nb, mask = _rings(surface, idx, rings)
+        few = mask.sum(1) < 6
+        if few.any():
+            nb, mask = _rings(surface, idx, rings + 1)
+    else:
+        nb, mask = _rings(surface, idx, rings)
+        for extra in (1, 2):
+            few = np.flatnonzero(mask.sum(1) < JET4_MIN_POINTS)
+            if not few.size:
+                break
+            nb2, mask2 = _rings(surface, idx[few], rings + extra)
+            width = max(nb.shape[1], nb2.shape[1])
+            nb = np.pad(nb, ((0, 0), (0, width - nb.shape[1])))
+            mask = np.pad(mask, ((0, 0), (0, width - mask.shape[1])))
+            nb[few, :nb2.shape[1]] = nb2
+            nb[few, nb2.shape[1]:] = 0
+            mask[few, :mask2.shape[1]] = mask2
+            mask[few, mask2.shape[1]:] = False
+    mono = _monomials(degree)
+    ix, iy = mono.index((1, 0)), mono.index((0, 1))
+    ia, ib, ic = mono.index((2, 0)), mono.index((1, 1)), mono.index((0, 2))
     n = _unit(np.array(guess, dtype=np.float64))
     p0 = v[idx]
     q = v[nb] - p0[:, None, :]
     wts = mask.astype(np.float64)
     tens = np.zeros((len(idx), 3, 3))
+    m = len(mono)
     for _ in range(iterations):
         u, w = _tangent_frame(n)
         x, y, z = _dot(q, u[:, None]), _dot(q, w[:, None]), _dot(q, n[:, None])
-        a = np.stack([x * x, x * y, y * y, x, y, np.ones_like(x)], axis=-1) * wts[..., None]
-        # scale columns for conditioning: h = rms neighbour distance
+        # scaled for conditioning: h = rms neighbour distance
         h = np.sqrt((wts * (x * x + y * y)).sum(1) / np.maximum(wts.sum(1), 1))
         h = np.where(h > 0, h, 1.0)
-        sc = np.stack([h * h, h * h, h * h, h, h, np.ones_like(h)], axis=1)
-        a = a / sc[:, None, :]
-        ata = np.einsum("kni,knj->kij", a, a) + 1e-12 * np.eye(6)[None]
+        xs, ys = x / h[:, None], y / h[:, None]
+        a = np.stack([xs ** i * ys ** j for i, j in mono], axis=-1) * wts[..., None]
+        ata = np.einsum("kni,knj->kij", a, a) + 1e-12 * np.eye(m)[None]
         atb = np.einsum("kni,kn->ki", a, z * wts)
-        coef = np.linalg.solve(ata, atb[..., None])[..., 0] / sc
-        ca, cb, cc, cd, ce = coef[:, 0], coef[:, 1], coef[:, 2], coef[:, 3], coef[:, 4]
+        coef = np.linalg.solve(ata, atb[..., None])[..., 0]
+        sc = np.stack([h ** (i + j) for i, j in mono], axis=1)
+        coef = coef / sc
+        ca, cb, cc, cd, ce = coef[:, ia], coef[:, ib], coef[:, ic], coef[:, ix], coef[:, iy]
         big_w = np.sqrt(1 + cd * cd + ce * ce)
         tx = u + cd[:, None] * n
         ty = w + ce[:, None] * n
@@ -829,3 +880,71 @@ def curvature(surface: Surface, estimator: str = "jet",
         else "rusinkiewicz/jet-normals", flat_tol=FLAT_REL / max(surface.diagonal, 1e-300))
     store[key] = result
     return result
+
+
+def jet_normals(surface: Surface, degree: int = 4) -> NDArray[np.float64]:
+    """(n, 3) unit vertex normals of osculating jets of ``degree`` (2 or 4).
+
+    What the frames of strip panels rest on (:func:`fabkit.strips.binormal.smooth_frame`):
+    a binormal panel's twist is the derivative of the normal along its centre line, so
+    the normal must be right to a small fraction of its turn per edge, at the mesh
+    boundary too. Degree 4 (3 rings, more at the boundary, see ``_jet_block``) has a
+    normal error of order h⁴ where degree 2 leaves the cubic terms of the height
+    function. Cached on the (immutable) surface.
+
+    Parameters
+    ----------
+    surface : Surface
+    degree : int
+        2 (the normals of :func:`curvature`'s jets) or 4 (default).
+
+    Returns
+    -------
+    (n, 3) float64, read-only
+        NaN at vertices no face refers to.
+    """
+    if degree not in (2, 4):
+        raise InvalidInput(f"degree must be 2 or 4, got {degree!r}")
+    if degree == 2:
+        return curvature(surface, "jet").normals
+    key = "_cache_jet_normals_4"
+    store = surface.__dict__
+    if key not in store:
+        guess = curvature(surface, "jet").normals
+        guess = np.where(np.isfinite(guess), guess, surface.vertex_normals)
+        nrm, _ = _jet(surface, np.arange(surface.n_vertices), guess, rings=3, degree=4)
+        bad = ~np.all(np.isfinite(nrm), axis=1)
+        nrm[bad] = guess[bad]
+        store[key] = _ro(nrm)
+    return store[key]  # type: ignore[no-any-return]
+
+
+def adopt_jet_normals(surface: Surface, normals: ArrayLike, spacing: float) -> None:
+    """Give ``surface`` the degree-4 jet normals of the mesh it was refined from.
+
+    A refined mesh (:func:`fabkit.geometry.refine.refine_for_width`) holds no more
+    information about the design surface than its input: jets fitted to its own
+    vertices (which lie on blended quadrics of the input) see the blend's errors, not
+    the design surface. The input's normals interpolated at the refined vertices are
+    what :func:`jet_normals` then returns.
+
+    Parameters
+    ----------
+    surface : Surface
+    normals : (n, 3) float
+        Unit normals at the vertices of ``surface``.
+    spacing : float
+        Mean edge length of the input mesh (model units): the scale below which the
+        normals carry no information (:func:`jet_normal_spacing`).
+    """
+    nrm = as_float_array(normals, (surface.n_vertices, 3), "normals")
+    surface.__dict__["_cache_jet_normals_4"] = _ro(_unit(nrm))
+    surface.__dict__["_cache_jet_normals_spacing"] = float(spacing)
+
+
+def jet_normal_spacing(surface: Surface) -> float:
+    """Spacing of the data behind :func:`jet_normals` (model units): the mean edge
+    length of the mesh the normals were fitted on (the input of a refinement), at least
+    the surface's own."""
+    own = float(surface.mean_edge_length)
+    return max(own, float(surface.__dict__.get("_cache_jet_normals_spacing", own)))

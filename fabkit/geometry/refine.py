@@ -30,10 +30,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from fabkit.errors import GeometryError
+from fabkit.geometry.curvature import adopt_jet_normals, jet_normal_spacing, jet_normals
 from fabkit.geometry.surface import Surface
 
 __all__ = ["Refinement", "lift_onto_jets", "refine_for_width"]
@@ -135,16 +137,22 @@ def refine_for_width(surface: Surface, width: float, *, edges_per_width: float =
         raise GeometryError(f"could not refine {surface.name} by subdivision ({exc}); "
                             "refine or remesh it in the modeller, or give a wider strip"
                             ) from None
-    Vl = lift_onto_jets(surface, np.asarray(Vu, dtype=np.float64))
+    Vu = np.asarray(Vu, dtype=np.float64)
+    at = surface.locate(Vu)
+    Vl = lift_onto_jets(surface, Vu, at)
     Fl = np.asarray(Fu)
     out = Surface(Vl, np.asarray(Fl), units=surface.units, name=surface.name)
+    if out.n_vertices == len(Vl):  # no vertex dropped: the input's normals, interpolated
+        nv = jet_normals(surface, 4)[surface.faces[np.asarray(at.faces)]]
+        adopt_jet_normals(out, np.einsum("pm,pmi->pi", np.asarray(at.barycentric), nv),
+                          jet_normal_spacing(surface))
     loc = surface.locate(out.vertices)
     moved = float(np.max(loc.distance)) if len(out.vertices) else 0.0
     h1 = float(out.mean_edge_length)
     return out, Refinement(rounds, n0, out.n_faces, h0, h1, moved, width / h1, capped)
 
 
-def lift_onto_jets(surface: Surface, points: np.ndarray) -> np.ndarray:
+def lift_onto_jets(surface: Surface, points: np.ndarray, at: Any = None) -> np.ndarray:
     """Points on the faces of ``surface`` lifted onto its osculating jets.
 
     A point at barycentric ``b`` of face ``(i, j, k)`` becomes ``Σ_m b_m q_m`` with
@@ -161,13 +169,15 @@ def lift_onto_jets(surface: Surface, points: np.ndarray) -> np.ndarray:
     surface : Surface
     points : (p, 3) float
         Points on the mesh (model units), e.g. the edge midpoints of an upsampled mesh.
+    at : Location, optional
+        ``surface.locate(points)`` when the caller has it.
 
     Returns
     -------
     (p, 3) float64
     """
     p = np.asarray(points, dtype=np.float64)
-    loc = surface.locate(p)
+    loc = surface.locate(p) if at is None else at
     cv = surface.curvature(estimator="jet")
     corners = surface.faces[np.asarray(loc.faces)]                  # (p, 3)
     w = np.asarray(loc.barycentric, dtype=np.float64)               # (p, 3)

@@ -14,6 +14,7 @@ from fabkit._util.arrays import check_positive
 from fabkit._util.arrays import dot as _dot
 from fabkit._util.arrays import unit as _unit
 from fabkit.errors import InvalidInput
+from fabkit.geometry.curvature import jet_normal_spacing, jet_normals
 from fabkit.strips.checks import _check_curve, _check_width, _diagnose, _frame
 from fabkit.strips.smoothing import local_quadratic
 from fabkit.strips.strip import (
@@ -23,6 +24,10 @@ from fabkit.strips.strip import (
 if TYPE_CHECKING:  # pragma: no cover
     from fabkit.geometry.curves import SurfaceCurve
     from fabkit.geometry.surface import Surface
+
+
+#: Weight of frame samples in faces that touch the mesh boundary (see smooth_frame).
+_BOUNDARY_TRUST = 0.05
 
 
 def smooth_frame(surface: Surface, curve: SurfaceCurve, bandwidth: float | None = None,
@@ -63,10 +68,11 @@ def smooth_frame(surface: Surface, curve: SurfaceCurve, bandwidth: float | None 
     T0, N0, _ = _frame(curve)
     if k < 3:
         return _frame(curve)
-    h = 0.75 * float(surface.mean_edge_length) if bandwidth is None else check_positive(
+    h = 0.75 * jet_normal_spacing(surface) if bandwidth is None else check_positive(
         bandwidth, "bandwidth", surface.units)
-    at = surface.curvature(estimator="jet").at(curve.faces, curve.barycentric)
-    n = np.asarray(at.normals, dtype=np.float64)
+    fid = np.asarray(curve.faces)
+    nv = jet_normals(surface, 4)[surface.faces[fid]]                  # (k, 3, 3)
+    n = _unit(np.einsum("kj,kji->ki", np.asarray(curve.barycentric, dtype=np.float64), nv))
     n = np.where((_dot(n, N0) < 0)[:, None], -n, n)       # the curve's side of the surface
     seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(seg)])
@@ -78,7 +84,7 @@ def smooth_frame(surface: Surface, curve: SurfaceCurve, bandwidth: float | None 
     # fabkit.geometry.refine)
     near = np.asarray(surface.is_boundary_vertex)[surface.faces[np.asarray(curve.faces)]]\
         .any(axis=1)
-    trust = np.where(near & ~near.all(), 0.05, 1.0)
+    trust = np.where(near & ~near.all(), _BOUNDARY_TRUST, 1.0)
     sm = np.empty_like(y)
     # a piecewise geodesic keeps its kinks: each piece between breakpoints on its own
     cuts = sorted({0, k, *(int(b) for b in np.asarray(curve.breakpoints).ravel()
