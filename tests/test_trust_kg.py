@@ -190,3 +190,39 @@ def test_binormal_twist_on_the_refined_rhino_hypar():
             worst.append(float(np.abs(K + tau ** 2).max() / (tau ** 2).max()))
     assert max(worst[2:4]) < 0.05  # the two through the centre (a = 2.5): 3× margin
     assert max(worst) < 0.15
+
+
+# ------------------------------------------------------------- coarse meshes, the ends
+@pytest.mark.parametrize(("case", "n"), [("cylinder", 13), ("paraboloid", 11)])
+def test_binormal_twist_at_the_ends_on_coarse_meshes(case, n):
+    """Coarse jittered meshes (the normal turns 0.18 rad per edge on the cylinder at
+    n = 13, 0.12 on the paraboloid at n = 11), as given and refined twice: every ruling,
+    the two at the mesh boundary included, within 10 % (the issue's goal) of the exact
+    −τ_g². Measured worst 4.7 % / 4.3 % (cylinder), 3.0 % / 3.3 % (paraboloid); the
+    degree-2 jet normals before: 8.1 % / 11.0 %, 16.4 % / 16.0 %, at the ends."""
+    import warnings as _w
+    fn, start, d, kscale = CASES[case]
+    s0 = jittered(fn, n, seed=5)
+    for rounds in (0, 2):
+        s = refine_for_width(s0, 3 * s0.mean_edge_length / 4 * 1.01)[0] if rounds else s0
+        c = _across(s, start, d)
+        assert c.hit_boundary
+        Ke = -_tau_exact(case, np.asarray(c.points), np.asarray(c.tangents)) ** 2
+        with _w.catch_warnings():
+            _w.simplefilter("error")          # fine enough: no coarse-mesh warning
+            K = S.binormal(s, c, 2 * s.mean_edge_length).gaussian_curvature()
+        scale = max(float(np.abs(Ke).max()), 0.02 * kscale)
+        err = np.abs(K - Ke) / scale
+        assert err.max() < 0.10
+        assert max(err[0], err[-1]) < 0.10
+
+
+def test_too_coarse_a_mesh_says_so():
+    """The cylinder at n = 9 turns its normal by 0.28 rad per edge: the twist at the
+    panel ends is 18-30 % off (measured), and the panel says so with the numbers."""
+    fn, start, d, _ = CASES["cylinder"]
+    s = jittered(fn, 9, seed=5)
+    c = _across(s, start, d)
+    with pytest.warns(RuntimeWarning, match=r"too coarse .* turns 0\.2[5-9] rad") as rec:
+        S.binormal(s, c, 2 * s.mean_edge_length)
+    assert "edges of at most" in str(rec[0].message)

@@ -5,6 +5,8 @@ The panel twists with the geodesic torsion (K = −τ_g² on the centre line).""
 from __future__ import annotations
 
 import itertools
+import math
+import warnings
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -28,6 +30,36 @@ if TYPE_CHECKING:  # pragma: no cover
 
 #: Weight of frame samples in faces that touch the mesh boundary (see smooth_frame).
 _BOUNDARY_TRUST = 0.05
+
+#: Turn of the surface normal per mean edge (radians: spacing × largest |κ| along the
+#: curve) above which the mesh is too coarse for the twist of a binormal panel. Measured
+#: on jittered cylinders, spheres and paraboloids (seeds 1, 5; as given and refined 1-2
+#: times): worst ruling within 10.4 % of −τ_g² up to 0.22 rad (n = 11-13), 18-30 % at
+#: the ends at 0.28 rad (the cylinder at n = 9).
+COARSE_TURN = 0.22
+
+
+def _warn_if_coarse(surface: Surface, curve: SurfaceCurve) -> None:
+    """Warn (once per surface) where the mesh is too coarse for an honest twist."""
+    if surface.__dict__.get("_cache_binormal_coarse_warned"):
+        return
+    cv = surface.curvature(estimator="jet")
+    corners = surface.faces[np.asarray(curve.faces)].ravel()
+    kk = np.maximum(np.abs(cv.k1[corners]), np.abs(cv.k2[corners]))
+    kmax = float(np.nanmax(kk)) if np.isfinite(kk).any() else 0.0
+    h = jet_normal_spacing(surface)
+    turn = h * kmax
+    if turn > COARSE_TURN:
+        surface.__dict__["_cache_binormal_coarse_warned"] = True
+        u = surface.units
+        warnings.warn(
+            f"{surface.name}: mesh too coarse for the twist of binormal panels: the normal "
+            f"turns {turn:.2f} rad ({math.degrees(turn):.0f}°) per mean edge (edge "
+            f"{h:.3g} {u} × curvature {kmax:.3g} /{u}), more than {COARSE_TURN} rad; the "
+            f"panels' K = −τ_g² can be 20-30 % off near the mesh boundary (within 10 % up "
+            f"to {COARSE_TURN} rad). Remesh the design in the modeller with edges of at most "
+            f"{COARSE_TURN / kmax:.3g} {u} (refining here adds no information)",
+            RuntimeWarning, stacklevel=3)
 
 
 def smooth_frame(surface: Surface, curve: SurfaceCurve, bandwidth: float | None = None,
@@ -68,6 +100,7 @@ def smooth_frame(surface: Surface, curve: SurfaceCurve, bandwidth: float | None 
     T0, N0, _ = _frame(curve)
     if k < 3:
         return _frame(curve)
+    _warn_if_coarse(surface, curve)
     h = 0.75 * jet_normal_spacing(surface) if bandwidth is None else check_positive(
         bandwidth, "bandwidth", surface.units)
     fid = np.asarray(curve.faces)
