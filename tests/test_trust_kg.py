@@ -57,9 +57,11 @@ def test_binormal_twist_on_refined_jittered_meshes(case):
     for narrow strips): every ruling's K within 10 % (the issue's goal) of the exact
     −τ_g² (relative to the panel's largest |K|, at least 2 % of the surface's |K|).
 
-    Measured (n = 17, seed 5), refined 2× / 4×: cylinder 2.7 % / 3.6 %, sphere
-    0.02 % / 2.9 %, paraboloid 7.8 % / 5.5 %. Loop subdivision (the refinement
-    before): 97 % / 150 %, 2540 % / 2900 % at the boundary, 64 % / 212 %."""
+    Measured (n = 17, seed 5), refined 2× / 4×: cylinder 1.2 % / 1.0 %, sphere
+    0.01 % / 0.00 %, paraboloid 2.6 % / 2.7 % (degree-4 jets of the input; with the
+    refined mesh's own degree-2 jets 2.7 % / 3.6 %, 0.02 % / 2.9 %, 7.8 % / 5.5 %).
+    Loop subdivision (the refinement before): 97 % / 150 %, 2540 % / 2900 % at the
+    boundary, 64 % / 212 %."""
     fn, start, d, kscale = CASES[case]
     s0 = jittered(fn, 17, seed=5)
     e0 = s0.mean_edge_length
@@ -162,8 +164,8 @@ def test_binormal_twist_on_the_refined_rhino_hypar():
     panels across it against the exact −τ_g². Worst ruling per panel, relative to its
     |K|max: measured 4.7 % and 6.0 % through the centre, 10-16 % for the panels that
     pass near the corners; Loop subdivision (before) 49-59 %: it flattened the saddle.
-    With the degree-4 jet normals of the input (``jet_normals``, adopted by the refined
-    mesh) 1.4 % and 1.5 % through the centre, 8.7-11.1 % near the corners (the mesh
+    With the degree-4 jets of the input (``jet_normals_at``, adopted by the refined
+    mesh) 3.0 % and 3.9 % through the centre, 2.5-4.8 % near the corners (the mesh
     turns its normal by 0.18 rad per edge)."""
     from pathlib import Path
 
@@ -188,8 +190,8 @@ def test_binormal_twist_on_the_refined_rhino_hypar():
             tau = np.einsum("ij,jk,ik->i", t, H, np.cross(t, n)) / np.linalg.norm(g, axis=1)
             K = S.binormal(s, c, 0.9).gaussian_curvature()
             worst.append(float(np.abs(K + tau ** 2).max() / (tau ** 2).max()))
-    assert max(worst[2:4]) < 0.05  # the two through the centre (a = 2.5): 3× margin
-    assert max(worst) < 0.15
+    assert max(worst[2:4]) < 0.08  # the two through the centre (a = 2.5): 2× margin
+    assert max(worst) < 0.10       # the issue's goal, 2× the measured
 
 
 # ------------------------------------------------------------- coarse meshes, the ends
@@ -198,7 +200,7 @@ def test_binormal_twist_at_the_ends_on_coarse_meshes(case, n):
     """Coarse jittered meshes (the normal turns 0.18 rad per edge on the cylinder at
     n = 13, 0.12 on the paraboloid at n = 11), as given and refined twice: every ruling,
     the two at the mesh boundary included, within 10 % (the issue's goal) of the exact
-    −τ_g². Measured worst 4.7 % / 4.3 % (cylinder), 3.0 % / 3.3 % (paraboloid); the
+    −τ_g². Measured worst 4.6 % / 5.8 % (cylinder), 2.8 % / 2.8 % (paraboloid); the
     degree-2 jet normals before: 8.1 % / 11.0 %, 16.4 % / 16.0 %, at the ends."""
     import warnings as _w
     fn, start, d, kscale = CASES[case]
@@ -219,7 +221,7 @@ def test_binormal_twist_at_the_ends_on_coarse_meshes(case, n):
 
 def test_too_coarse_a_mesh_says_so():
     """The cylinder at n = 9 turns its normal by 0.28 rad per edge: the twist at the
-    panel ends is 18-30 % off (measured), and the panel says so with the numbers."""
+    panel ends is 15-34 % off (measured), and the panel says so with the numbers."""
     fn, start, d, _ = CASES["cylinder"]
     s = jittered(fn, 9, seed=5)
     c = _across(s, start, d)

@@ -912,11 +912,53 @@ def jet_normals(surface: Surface, degree: int = 4) -> NDArray[np.float64]:
     if key not in store:
         guess = curvature(surface, "jet").normals
         guess = np.where(np.isfinite(guess), guess, surface.vertex_normals)
-        nrm, _ = _jet(surface, np.arange(surface.n_vertices), guess, rings=3, degree=4)
-        bad = ~np.all(np.isfinite(nrm), axis=1)
+        nrm, tens = _jet(surface, np.arange(surface.n_vertices), guess, rings=3, degree=4)
+        bad = ~np.all(np.isfinite(nrm), axis=1) | ~np.all(np.isfinite(tens), axis=(1, 2))
         nrm[bad] = guess[bad]
+        tens[bad] = 0.0
         store[key] = _ro(nrm)
+        store["_cache_jet_tensors_4"] = _ro(tens)
     return store[key]  # type: ignore[no-any-return]
+
+
+def jet_normals_at(surface: Surface, faces: ArrayLike, barycentric: ArrayLike,
+                   ) -> NDArray[np.float64]:
+    """(k, 3) unit normals at surface points from the degree-4 jets of the face corners.
+
+    Each corner's jet gives the normal of its osculating quadric at the point,
+    ``n_m + S_m x_m`` (``x_m`` the point's offset from the corner in its tangent plane,
+    ``S_m`` the shape tensor), and these are blended with the barycentric weights (the
+    normals of the Phong-like lift of :func:`fabkit.geometry.refine.lift_onto_jets`).
+    Unlike the blend of the corner normals alone, whose derivative across a face is a
+    difference quotient, the derivative of this field is the blended shape tensor, so
+    the twist of a frame that follows it converges inside each face. On a refined mesh
+    (:func:`adopt_jet_normals`) the adopted normals are interpolated.
+
+    Parameters
+    ----------
+    surface : Surface
+    faces : (k,) int
+    barycentric : (k, 3) float
+
+    Returns
+    -------
+    (k, 3) float64
+    """
+    fid = check_indices(np.atleast_1d(np.asarray(faces)).ravel(), surface.n_faces, "faces",
+                        "faces")
+    w = as_float_array(np.atleast_2d(barycentric), (len(fid), 3), "barycentric")
+    nv = jet_normals(surface, 4)
+    corners = surface.faces[fid]
+    tens = surface.__dict__.get("_cache_jet_tensors_4")
+    if tens is None:                           # adopted normals (a refined mesh)
+        return _unit(np.einsum("kj,kji->ki", w, nv[corners]))
+    p = np.einsum("kj,kji->ki", w, surface.vertices[corners])
+    d = p[:, None, :] - surface.vertices[corners]                     # (k, 3, 3)
+    nm = nv[corners]
+    x = d - _dot(d, nm)[..., None] * nm
+    nq = _unit(nm + np.einsum("kmij,kmj->kmi", tens[corners], x))
+    return _unit(np.einsum("km,kmi->ki", w, nq))
+
 
 
 def adopt_jet_normals(surface: Surface, normals: ArrayLike, spacing: float) -> None:

@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from fabkit.errors import GeometryError
-from fabkit.geometry.curvature import adopt_jet_normals, jet_normal_spacing, jet_normals
+from fabkit.geometry.curvature import adopt_jet_normals, jet_normal_spacing, jet_normals_at
 from fabkit.geometry.surface import Surface
 
 __all__ = ["Refinement", "lift_onto_jets", "refine_for_width"]
@@ -143,8 +143,7 @@ def refine_for_width(surface: Surface, width: float, *, edges_per_width: float =
     Fl = np.asarray(Fu)
     out = Surface(Vl, np.asarray(Fl), units=surface.units, name=surface.name)
     if out.n_vertices == len(Vl):  # no vertex dropped: the input's normals, interpolated
-        nv = jet_normals(surface, 4)[surface.faces[np.asarray(at.faces)]]
-        adopt_jet_normals(out, np.einsum("pm,pmi->pi", np.asarray(at.barycentric), nv),
+        adopt_jet_normals(out, jet_normals_at(surface, at.faces, at.barycentric),
                           jet_normal_spacing(surface))
     loc = surface.locate(out.vertices)
     moved = float(np.max(loc.distance)) if len(out.vertices) else 0.0

@@ -16,7 +16,7 @@ from fabkit._util.arrays import check_positive
 from fabkit._util.arrays import dot as _dot
 from fabkit._util.arrays import unit as _unit
 from fabkit.errors import InvalidInput
-from fabkit.geometry.curvature import jet_normal_spacing, jet_normals
+from fabkit.geometry.curvature import jet_normal_spacing, jet_normals_at
 from fabkit.strips.checks import _check_curve, _check_width, _diagnose, _frame
 from fabkit.strips.smoothing import local_quadratic
 from fabkit.strips.strip import (
@@ -33,10 +33,11 @@ _BOUNDARY_TRUST = 0.05
 
 #: Turn of the surface normal per mean edge (radians: spacing × largest |κ| along the
 #: curve) above which the mesh is too coarse for the twist of a binormal panel. Measured
-#: on jittered cylinders, spheres and paraboloids (seeds 1, 5; as given and refined 1-2
-#: times): worst ruling within 10.4 % of −τ_g² up to 0.22 rad (n = 11-13), 18-30 % at
-#: the ends at 0.28 rad (the cylinder at n = 9).
-COARSE_TURN = 0.22
+#: on jittered cylinders, spheres and paraboloids (n = 9-13, seeds 1, 5; as given and
+#: refined 1-2 times) and the Rhino hypar: worst ruling within 6.9 % of −τ_g² up to
+#: 0.19 rad, 12 % at 0.22 rad (the cylinder at n = 11), 15-34 % at the ends at 0.28 rad
+#: (n = 9).
+COARSE_TURN = 0.20
 
 
 def _warn_if_coarse(surface: Surface, curve: SurfaceCurve) -> None:
@@ -56,7 +57,7 @@ def _warn_if_coarse(surface: Surface, curve: SurfaceCurve) -> None:
             f"{surface.name}: mesh too coarse for the twist of binormal panels: the normal "
             f"turns {turn:.2f} rad ({math.degrees(turn):.0f}°) per mean edge (edge "
             f"{h:.3g} {u} × curvature {kmax:.3g} /{u}), more than {COARSE_TURN} rad; the "
-            f"panels' K = −τ_g² can be 20-30 % off near the mesh boundary (within 10 % up "
+            f"panels' K = −τ_g² can be 10-30 % off near the mesh boundary (within 7 % up "
             f"to {COARSE_TURN} rad). Remesh the design in the modeller with edges of at most "
             f"{COARSE_TURN / kmax:.3g} {u} (refining here adds no information)",
             RuntimeWarning, stacklevel=3)
@@ -73,8 +74,13 @@ def smooth_frame(surface: Surface, curve: SurfaceCurve, bandwidth: float | None 
     under refinement (the worst ruling of a binormal panel on a jittered cylinder was
     1.8–3× the exact −τ_g²). Here
 
-    1. N is the osculating-jet normal (Cazals & Pouget 2003, second order) interpolated
-       at the samples; T is the curve's own tangent;
+    1. N is the normal of the degree-4 osculating jets (Cazals & Pouget 2003) at the
+       samples, each corner's quadric evaluated at the sample and blended
+       (:func:`fabkit.geometry.curvature.jet_normals_at`; on a refined mesh the input's
+       normals, interpolated); T is the curve's own tangent. Degree 2 left errors of
+       0.1-0.4° in the normal where the curvature changes and at the mesh boundary,
+       where the fit sees one side only: the end rulings of panels on coarse jittered
+       meshes 10-24 % off −τ_g²;
     2. both are smoothed by local-quadratic regression in arc length with a Gaussian
        kernel of standard deviation ``bandwidth`` (degree 2, so that the rotation of
        the frame is not flattened and the ends are not pulled inwards);
@@ -86,9 +92,16 @@ def smooth_frame(surface: Surface, curve: SurfaceCurve, bandwidth: float | None 
     curve : SurfaceCurve
         k ≥ 2 samples.
     bandwidth : float, optional
-        Kernel width (model units); default 0.75 × the mesh's mean edge length, which
-        averages over a few faces — far below the scale on which a smooth design
-        surface's τ_g changes.
+        Kernel width (model units); default 0.75 × the mean edge length of the mesh
+        the normals were fitted on (the input of a refinement:
+        :func:`fabkit.geometry.curvature.jet_normal_spacing`), which averages over a few
+        faces — far below the scale on which a smooth design surface's τ_g changes.
+
+    Warns
+    -----
+    RuntimeWarning
+        Once per surface, where the normal turns more than :data:`COARSE_TURN` per
+        mean edge along the curve: the mesh is too coarse for an honest twist.
 
     Returns
     -------
@@ -103,9 +116,7 @@ def smooth_frame(surface: Surface, curve: SurfaceCurve, bandwidth: float | None 
     _warn_if_coarse(surface, curve)
     h = 0.75 * jet_normal_spacing(surface) if bandwidth is None else check_positive(
         bandwidth, "bandwidth", surface.units)
-    fid = np.asarray(curve.faces)
-    nv = jet_normals(surface, 4)[surface.faces[fid]]                  # (k, 3, 3)
-    n = _unit(np.einsum("kj,kji->ki", np.asarray(curve.barycentric, dtype=np.float64), nv))
+    n = jet_normals_at(surface, curve.faces, curve.barycentric)
     n = np.where((_dot(n, N0) < 0)[:, None], -n, n)       # the curve's side of the surface
     seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(seg)])
