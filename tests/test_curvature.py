@@ -421,3 +421,50 @@ def test_jet_in_chunks_matches_one_block() -> None:
     assert np.array_equal(n1, n2) and np.array_equal(t1, t2)
     assert "Curvature(estimator='jet'" in repr(s.curvature())  # the default
     assert "Curvature(estimator='rusinkiewicz'" in repr(s.curvature(estimator="rusinkiewicz"))
+
+
+# ---------------------------------------------------------------------- degree-4 jet normals
+def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.degrees(np.arccos(np.clip(np.abs(np.einsum("ij,ij->i", a, b)), 0.0, 1.0)))
+
+
+def test_degree4_jet_normals_on_jittered_meshes() -> None:
+    """Vertex normals against the closed form on Delaunay meshes of random points: a
+    paraboloid z = a x² + b y² (its curvature changes: the degree-2 fit keeps the cubic
+    terms) and the boundary of a cylinder (one-sided fits). Measured at n = 13, seed 5:
+    degree 2 0.23° / 0.20°, degree 4 0.007° / 0.10° (the boundary of a cylinder at
+    edge/R = 0.17); the thresholds are 2× the measured."""
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).parent))
+    from _meshes import cylinder as jcyl
+    from _meshes import jittered, paraboloid
+
+    from fabkit.geometry.curvature import jet_normals, jet_normals_at
+    a, b = 2.5e-4, 1.0e-4
+    s = jittered(paraboloid(2000.0, a, b), 13, seed=5)
+    v = s.vertices
+    exact = np.stack([-2 * a * v[:, 0], -2 * b * v[:, 1], np.ones(len(v))], 1)
+    exact /= np.linalg.norm(exact, axis=1)[:, None]
+    assert _angle_deg(jet_normals(s, 2), exact).max() > 0.1
+    assert _angle_deg(jet_normals(s, 4), exact).max() < 0.015
+    c = jittered(jcyl(500.0, 1.6, 1000.0), 13, seed=5)
+    ex = c.vertices * [1.0, 1.0, 0.0]
+    ex /= np.linalg.norm(ex, axis=1)[:, None]
+    bd = c.is_boundary_vertex
+    a2, a4 = (_angle_deg(jet_normals(c, d)[bd], ex[bd]) for d in (2, 4))
+    # measured: medians 0.094° / 0.017°, worst 0.20° / 0.10°
+    assert np.median(a4) < 0.4 * np.median(a2)
+    assert a4.max() < 0.2
+    # at the face corners the blended jet normals are the vertex normals; inside a face
+    # they follow the paraboloid: measured 0.039° at the centroids (the reference is
+    # the normal above the centroid, ~0.05° from the points the corners' jets see)
+    f = np.arange(s.n_faces)
+    eye = np.tile(np.eye(3)[0], (s.n_faces, 1))
+    assert np.allclose(jet_normals_at(s, f, eye), jet_normals(s, 4)[s.faces[:, 0]], atol=1e-12)
+    p = v[s.faces].mean(axis=1)
+    ep = np.stack([-2 * a * p[:, 0], -2 * b * p[:, 1], np.ones(len(p))], 1)
+    ep /= np.linalg.norm(ep, axis=1)[:, None]
+    assert _angle_deg(jet_normals_at(s, f, np.full((s.n_faces, 3), 1 / 3)), ep).max() < 0.08
+    with pytest.raises(InvalidInput, match="degree"):
+        jet_normals(s, 3)

@@ -165,7 +165,7 @@ def test_binormal_twist_on_the_refined_rhino_hypar():
     |K|max: measured 4.7 % and 6.0 % through the centre, 10-16 % for the panels that
     pass near the corners; Loop subdivision (before) 49-59 %: it flattened the saddle.
     With the degree-4 jets of the input (``jet_normals_at``, adopted by the refined
-    mesh) 3.0 % and 3.9 % through the centre, 2.5-4.8 % near the corners (the mesh
+    mesh) 1.9 % and 2.1 % through the centre, 5.0-5.6 % near the corners (the mesh
     turns its normal by 0.18 rad per edge)."""
     from pathlib import Path
 
@@ -190,8 +190,8 @@ def test_binormal_twist_on_the_refined_rhino_hypar():
             tau = np.einsum("ij,jk,ik->i", t, H, np.cross(t, n)) / np.linalg.norm(g, axis=1)
             K = S.binormal(s, c, 0.9).gaussian_curvature()
             worst.append(float(np.abs(K + tau ** 2).max() / (tau ** 2).max()))
-    assert max(worst[2:4]) < 0.08  # the two through the centre (a = 2.5): 2× margin
-    assert max(worst) < 0.10       # the issue's goal, 2× the measured
+    assert max(worst[2:4]) < 0.05  # the two through the centre (a = 2.5): 2.4× margin
+    assert max(worst) < 0.10       # the issue's goal, 1.8× the measured
 
 
 # ------------------------------------------------------------- coarse meshes, the ends
@@ -200,7 +200,7 @@ def test_binormal_twist_at_the_ends_on_coarse_meshes(case, n):
     """Coarse jittered meshes (the normal turns 0.18 rad per edge on the cylinder at
     n = 13, 0.12 on the paraboloid at n = 11), as given and refined twice: every ruling,
     the two at the mesh boundary included, within 10 % (the issue's goal) of the exact
-    −τ_g². Measured worst 4.6 % / 5.8 % (cylinder), 2.8 % / 2.8 % (paraboloid); the
+    −τ_g². Measured worst 4.9 % / 4.8 % (cylinder), 0.9 % / 0.8 % (paraboloid); the
     degree-2 jet normals before: 8.1 % / 11.0 %, 16.4 % / 16.0 %, at the ends."""
     import warnings as _w
     fn, start, d, kscale = CASES[case]
@@ -221,7 +221,7 @@ def test_binormal_twist_at_the_ends_on_coarse_meshes(case, n):
 
 def test_too_coarse_a_mesh_says_so():
     """The cylinder at n = 9 turns its normal by 0.28 rad per edge: the twist at the
-    panel ends is 15-34 % off (measured), and the panel says so with the numbers."""
+    panel ends is 12-30 % off (measured), and the panel says so with the numbers."""
     fn, start, d, _ = CASES["cylinder"]
     s = jittered(fn, 9, seed=5)
     c = _across(s, start, d)

@@ -289,17 +289,25 @@ def _rings(surface: Surface, idx: NDArray[np.int64], rings: int) -> tuple[NDArra
 
 def _jet(surface: Surface, idx: NDArray[np.int64], guess: NDArray[np.float64], rings: int = 2,
          iterations: int = 2, chunk: int = 20_000, degree: int = 2,
+         poly: list[NDArray[np.float64]] | None = None,
          ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Osculating jets of degree ``degree`` at vertices ``idx``, in chunks (bounded memory)."""
+    """Osculating jets of degree ``degree`` at vertices ``idx``, in chunks (bounded memory).
+
+    ``poly``, when given (an empty list), receives the fitted height functions: the
+    (b, 3, 3) frames ``(u, w, n)`` of the last fit and the (b, m) coefficients of
+    ``_monomials(degree)`` in model units."""
     g = np.asarray(guess, dtype=np.float64)
     if len(g) == surface.n_vertices and len(idx) != surface.n_vertices:
         g = g[idx]
     if degree != 2:
         chunk = min(chunk, 5_000)          # (b, ~40, 15) design matrices
-    if len(idx) <= chunk:
-        return _jet_block(surface, idx, g, rings, iterations, degree)
     parts = [_jet_block(surface, idx[i:i + chunk], g[i:i + chunk], rings, iterations, degree)
              for i in range(0, len(idx), chunk)]
+    if poly is not None:
+        poly.append(np.concatenate([p[2] for p in parts]))
+        poly.append(np.concatenate([p[3] for p in parts]))
+    if len(parts) == 1:
+        return parts[0][0], parts[0][1]
     return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
 
 
@@ -319,14 +327,16 @@ JET4_MIN_POINTS = 20
 
 def _jet_block(surface: Surface, idx: NDArray[np.int64], guess: NDArray[np.float64],
                rings: int, iterations: int, degree: int = 2,
-               ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+               ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
+                          NDArray[np.float64]]:
     """Osculating jets (Cazals & Pouget, SGP 2003) at vertices ``idx``.
 
     Fits a height function ``z = Σ c_ij x^i y^j`` (``i + j ≤ degree``) by least squares
     to the ``rings``-ring of each vertex, in a frame whose z-axis is the current normal
     estimate (``guess`` first, then the fitted normal), and returns the fitted unit
     normals (b, 3) and ambient shape tensors (b, 3, 3) at the vertices, in this
-    module's sign convention.
+    module's sign convention, and the last fit's frames (b, 3, 3) (rows u, w, n) and
+    coefficients (b, m).
 
     ``degree=2`` (the curvature estimator): ``z = a x² + b xy + c y² + d x + e y + f``
     on the 2-ring. ``degree=4`` (the normals of strip frames, see
@@ -368,6 +378,8 @@ def _jet_block(surface: Surface, idx: NDArray[np.int64], guess: NDArray[np.float
     wts = mask.astype(np.float64)
     tens = np.zeros((len(idx), 3, 3))
     m = len(mono)
+    frame = np.zeros((len(idx), 3, 3))
+    coef: NDArray[np.float64] = np.zeros((len(idx), m))
     for _ in range(iterations):
         u, w = _tangent_frame(n)
         x, y, z = _dot(q, u[:, None]), _dot(q, w[:, None]), _dot(q, n[:, None])
@@ -375,12 +387,20 @@ def _jet_block(surface: Surface, idx: NDArray[np.int64], guess: NDArray[np.float
         h = np.sqrt((wts * (x * x + y * y)).sum(1) / np.maximum(wts.sum(1), 1))
         h = np.where(h > 0, h, 1.0)
         xs, ys = x / h[:, None], y / h[:, None]
-        a = np.stack([xs ** i * ys ** j for i, j in mono], axis=-1) * wts[..., None]
-        ata = np.einsum("kni,knj->kij", a, a) + 1e-12 * np.eye(m)[None]
-        atb = np.einsum("kni,kn->ki", a, z * wts)
-        coef = np.linalg.solve(ata, atb[..., None])[..., 0]
+        xp, yp = [np.ones_like(xs)], [np.ones_like(ys)]
+        for _ in range(degree):
+            xp.append(xp[-1] * xs)
+            yp.append(yp[-1] * ys)
+        a = np.empty((*xs.shape, m))
+        for col, (i, j) in enumerate(mono):
+            np.multiply(xp[i], yp[j], out=a[..., col])
+        a *= wts[..., None]
+        at = np.swapaxes(a, 1, 2)
+        ata = at @ a + 1e-12 * np.eye(m)[None]          # batched BLAS, not einsum
+        atb = at @ (z * wts)[..., None]
         sc = np.stack([h ** (i + j) for i, j in mono], axis=1)
-        coef = coef / sc
+        coef = np.asarray(np.linalg.solve(ata, atb)[..., 0] / sc, dtype=np.float64)
+        frame = np.stack([u, w, n], axis=1)
         ca, cb, cc, cd, ce = coef[:, ia], coef[:, ib], coef[:, ic], coef[:, ix], coef[:, iy]
         big_w = np.sqrt(1 + cd * cd + ce * ce)
         tx = u + cd[:, None] * n
@@ -396,7 +416,7 @@ def _jet_block(surface: Surface, idx: NDArray[np.int64], guess: NDArray[np.float
         tens = -t @ fi @ second @ fi @ np.swapaxes(t, 1, 2)
         n = n_new
     tens = 0.5 * (tens + np.swapaxes(tens, 1, 2))
-    return n, tens
+    return n, tens, frame, coef
 
 
 # ---------------------------------------------------------------------- estimator
@@ -912,12 +932,18 @@ def jet_normals(surface: Surface, degree: int = 4) -> NDArray[np.float64]:
     if key not in store:
         guess = curvature(surface, "jet").normals
         guess = np.where(np.isfinite(guess), guess, surface.vertex_normals)
-        nrm, tens = _jet(surface, np.arange(surface.n_vertices), guess, rings=3, degree=4)
-        bad = ~np.all(np.isfinite(nrm), axis=1) | ~np.all(np.isfinite(tens), axis=(1, 2))
+        # one fit in the frame of the degree-2 jet's normal: a second changes the normal
+        # by < 0.02° (jittered cylinders, spheres, paraboloids, hypars, n = 9-13)
+        poly: list[NDArray[np.float64]] = []
+        nrm, _ = _jet(surface, np.arange(surface.n_vertices), guess, rings=3,
+                      iterations=1, degree=4, poly=poly)
+        frame, coef = poly
+        bad = ~np.all(np.isfinite(nrm), axis=1) | ~np.all(np.isfinite(coef), axis=1)
         nrm[bad] = guess[bad]
-        tens[bad] = 0.0
+        frame[bad] = np.stack((*_tangent_frame(guess[bad]), guess[bad]), axis=1)
+        coef[bad] = 0.0                   # a plane through the vertex
         store[key] = _ro(nrm)
-        store["_cache_jet_tensors_4"] = _ro(tens)
+        store["_cache_jet_poly_4"] = (_ro(frame), _ro(coef))
     return store[key]  # type: ignore[no-any-return]
 
 
@@ -925,14 +951,15 @@ def jet_normals_at(surface: Surface, faces: ArrayLike, barycentric: ArrayLike,
                    ) -> NDArray[np.float64]:
     """(k, 3) unit normals at surface points from the degree-4 jets of the face corners.
 
-    Each corner's jet gives the normal of its osculating quadric at the point,
-    ``n_m + S_m x_m`` (``x_m`` the point's offset from the corner in its tangent plane,
-    ``S_m`` the shape tensor), and these are blended with the barycentric weights (the
-    normals of the Phong-like lift of :func:`fabkit.geometry.refine.lift_onto_jets`).
-    Unlike the blend of the corner normals alone, whose derivative across a face is a
-    difference quotient, the derivative of this field is the blended shape tensor, so
-    the twist of a frame that follows it converges inside each face. On a refined mesh
-    (:func:`adopt_jet_normals`) the adopted normals are interpolated.
+    Each corner's jet (its degree-4 height function) gives its normal at the point's
+    offset from the corner, and these are blended with the barycentric weights. Unlike
+    the blend of the corner normals alone, whose derivative across a face is a
+    difference quotient, the derivative of this field is the blend of the jets' own
+    derivatives (their shape tensors and beyond), so the twist of a frame that follows
+    it converges inside each face: binormal panels on jittered paraboloids n = 9-13
+    (seeds 1, 5, refined 0-2 times) within 9.6 % of −τ_g² with the corner normals'
+    blend, 3.5 % with this. On a refined mesh (:func:`adopt_jet_normals`) the adopted
+    normals (this field at its vertices) are interpolated.
 
     Parameters
     ----------
@@ -949,14 +976,22 @@ def jet_normals_at(surface: Surface, faces: ArrayLike, barycentric: ArrayLike,
     w = as_float_array(np.atleast_2d(barycentric), (len(fid), 3), "barycentric")
     nv = jet_normals(surface, 4)
     corners = surface.faces[fid]
-    tens = surface.__dict__.get("_cache_jet_tensors_4")
-    if tens is None:                           # adopted normals (a refined mesh)
+    poly = surface.__dict__.get("_cache_jet_poly_4")
+    if poly is None:                           # adopted normals (a refined mesh)
         return _unit(np.einsum("kj,kji->ki", w, nv[corners]))
+    frame, coef = poly[0][corners], poly[1][corners]                  # (k, 3, 3, 3), (k, 3, m)
     p = np.einsum("kj,kji->ki", w, surface.vertices[corners])
     d = p[:, None, :] - surface.vertices[corners]                     # (k, 3, 3)
-    nm = nv[corners]
-    x = d - _dot(d, nm)[..., None] * nm
-    nq = _unit(nm + np.einsum("kmij,kmj->kmi", tens[corners], x))
+    x = np.einsum("kmi,kmi->km", d, frame[:, :, 0])
+    y = np.einsum("kmi,kmi->km", d, frame[:, :, 1])
+    gx = np.zeros_like(x)
+    gy = np.zeros_like(x)
+    for col, (i, j) in enumerate(_monomials(4)):
+        if i:
+            gx += coef[..., col] * i * x ** (i - 1) * y ** j
+        if j:
+            gy += coef[..., col] * j * x ** i * y ** (j - 1)
+    nq = _unit(frame[:, :, 2] - gx[..., None] * frame[:, :, 0] - gy[..., None] * frame[:, :, 1])
     return _unit(np.einsum("km,kmi->ki", w, nq))
 
 

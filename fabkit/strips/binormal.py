@@ -34,10 +34,10 @@ _BOUNDARY_TRUST = 0.05
 #: Turn of the surface normal per mean edge (radians: spacing × largest |κ| along the
 #: curve) above which the mesh is too coarse for the twist of a binormal panel. Measured
 #: on jittered cylinders, spheres and paraboloids (n = 9-13, seeds 1, 5; as given and
-#: refined 1-2 times) and the Rhino hypar: worst ruling within 6.9 % of −τ_g² up to
-#: 0.19 rad, 12 % at 0.22 rad (the cylinder at n = 11), 15-34 % at the ends at 0.28 rad
-#: (n = 9).
-COARSE_TURN = 0.20
+#: refined 1-2 times) and the Rhino hypar: worst ruling within 5.8 % of −τ_g² up to
+#: 0.19 rad, 9.6 % at 0.22 rad (the cylinder at n = 11), 12-30 % at the ends at
+#: 0.28 rad (n = 9).
+COARSE_TURN = 0.23
 
 
 def _warn_if_coarse(surface: Surface, curve: SurfaceCurve) -> None:
@@ -57,8 +57,8 @@ def _warn_if_coarse(surface: Surface, curve: SurfaceCurve) -> None:
             f"{surface.name}: mesh too coarse for the twist of binormal panels: the normal "
             f"turns {turn:.2f} rad ({math.degrees(turn):.0f}°) per mean edge (edge "
             f"{h:.3g} {u} × curvature {kmax:.3g} /{u}), more than {COARSE_TURN} rad; the "
-            f"panels' K = −τ_g² can be 10-30 % off near the mesh boundary (within 7 % up "
-            f"to {COARSE_TURN} rad). Remesh the design in the modeller with edges of at most "
+            f"panels' K = −τ_g² can be 10-30 % off near the mesh boundary (within 10 % "
+            f"up to {COARSE_TURN} rad). Remesh the design in the modeller with edges of at most "
             f"{COARSE_TURN / kmax:.3g} {u} (refining here adds no information)",
             RuntimeWarning, stacklevel=3)
 
@@ -75,7 +75,7 @@ def smooth_frame(surface: Surface, curve: SurfaceCurve, bandwidth: float | None 
     1.8–3× the exact −τ_g²). Here
 
     1. N is the normal of the degree-4 osculating jets (Cazals & Pouget 2003) at the
-       samples, each corner's quadric evaluated at the sample and blended
+       samples, each face corner's jet evaluated at the sample and blended
        (:func:`fabkit.geometry.curvature.jet_normals_at`; on a refined mesh the input's
        normals, interpolated); T is the curve's own tangent. Degree 2 left errors of
        0.1-0.4° in the normal where the curvature changes and at the mesh boundary,
