@@ -23,7 +23,7 @@ import numpy as np
 import trimesh
 
 from fabkit.geometry.builtin import roof, sphere_cap, torus_patch
-from fabkit.geometry.curvature import curvature
+from fabkit.geometry.curvature import curvature, jet_normals
 from fabkit.geometry.surface import Surface
 
 
@@ -104,6 +104,27 @@ def main(res: int = 201) -> None:
             line.append(f"{est}/{nrm}: K {np.abs(c.gaussian - kt).max() / kt.max():.2e} "
                         f"H {np.abs(c.mean - ht).max() / ht.max():.2e}")
         print("; ".join(line))
+    # vertex normals for strip frames: degree-2 / degree-4 jets against trimesh's
+    # (area-weighted face normals), on the same irregular ellipsoids
+    print("ellipsoid normals, max angle error [deg] and time [s] (jet-4 includes the "
+          "degree-2 fit it starts from):")
+    for sub in (3, 4, 5):
+        m = trimesh.creation.icosphere(subdivisions=sub)
+        v = np.asarray(m.vertices) * [a, b, cc]
+        ex = v / np.array([a * a, b * b, cc * cc])
+        ex /= np.linalg.norm(ex, axis=1)[:, None]
+        es = Surface(v, np.asarray(m.faces))
+
+        def ang(n: Any, ex: Any = ex) -> float:
+            return float(np.degrees(np.arccos(np.clip(np.abs((n * ex).sum(1)), 0, 1))).max())
+
+        t2, n2 = _timed(lambda es=es: jet_normals(_fresh(es), 2))
+        t4, n4 = _timed(lambda es=es: jet_normals(_fresh(es), 4))
+        tt, nt = _timed(lambda v=v, m=m: trimesh.Trimesh(v, np.asarray(m.faces),
+                                                         process=False).vertex_normals)
+        print(f"  {es.n_vertices:6d} vertices: jet-2 {ang(n2):.2e} ({t2:.3f}); jet-4 "
+              f"{ang(n4):.2e} ({t4:.3f}); trimesh {ang(nt):.2e} ({tt:.3f}); jet-4 is "
+              f"{ang(nt) / ang(n4):.0f}× more accurate than trimesh, {t4 / tt:.0f}× slower")
     s = roof(resolution=2 * res)
     t_r, c = _timed(lambda: curvature(_fresh(s)))
     f = np.random.default_rng(0).integers(0, s.n_faces, 100_000)
