@@ -22,6 +22,15 @@ the input polyline while the interior moved left a kink one refined ring wide (|
 accurate on irregular meshes, so the lifted mesh keeps the design surface's curvature
 (worst ruling within 8 % on the same meshes, ``tests/test_trust_kg.py``).
 
+The refined mesh holds no more information about the design surface than its input,
+so it adopts the input's degree-4 jet normals at its vertices
+(:func:`fabkit.geometry.curvature.adopt_jet_normals`) for the frames of strip panels:
+jets fitted to the refined vertices see the blend of the input's quadrics, not the
+design surface (binormal panels on jittered cylinders and paraboloids, n = 9-13,
+refined twice: worst ruling 14-33 % off −τ_g² with the refined mesh's own
+degree-4 jets, within 7.4 % at n = 11-13 with the adopted normals,
+``tests/test_trust_kg.py``).
+
 How far the refined mesh moved from the input is measured (vertex to input-mesh
 distance) and reported.
 """
