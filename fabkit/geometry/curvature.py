@@ -386,20 +386,29 @@ def _jet_block(surface: Surface, idx: NDArray[np.int64], guess: NDArray[np.float
         # scaled for conditioning: h = rms neighbour distance
         h = np.sqrt((wts * (x * x + y * y)).sum(1) / np.maximum(wts.sum(1), 1))
         h = np.where(h > 0, h, 1.0)
-        xs, ys = x / h[:, None], y / h[:, None]
-        xp, yp = [np.ones_like(xs)], [np.ones_like(ys)]
-        for _ in range(degree):
-            xp.append(xp[-1] * xs)
-            yp.append(yp[-1] * ys)
-        a = np.empty((*xs.shape, m))
-        for col, (i, j) in enumerate(mono):
-            np.multiply(xp[i], yp[j], out=a[..., col])
-        a *= wts[..., None]
-        at = np.swapaxes(a, 1, 2)
-        ata = at @ a + 1e-12 * np.eye(m)[None]          # batched BLAS, not einsum
-        atb = at @ (z * wts)[..., None]
-        sc = np.stack([h ** (i + j) for i, j in mono], axis=1)
-        coef = np.asarray(np.linalg.solve(ata, atb)[..., 0] / sc, dtype=np.float64)
+        if degree == 2:  # the arithmetic it always had, bit for bit (refinement lifts on it)
+            a = np.stack([x * x, x * y, y * y, x, y, np.ones_like(x)], axis=-1) * wts[..., None]
+            sc2 = np.stack([h * h, h * h, h * h, h, h, np.ones_like(h)], axis=1)
+            a = a / sc2[:, None, :]
+            ata = np.einsum("kni,knj->kij", a, a) + 1e-12 * np.eye(6)[None]
+            atb = np.einsum("kni,kn->ki", a, z * wts)
+            c2 = np.linalg.solve(ata, atb[..., None])[..., 0] / sc2
+            coef = np.asarray(c2[:, [5, 3, 4, 0, 1, 2]], dtype=np.float64)  # 1 x y x² xy y²
+        else:            # x^i y^j over h^(i+j); batched BLAS (6× einsum for (b, ~40, 15))
+            xs, ys = x / h[:, None], y / h[:, None]
+            xp, yp = [np.ones_like(xs)], [np.ones_like(ys)]
+            for _ in range(degree):
+                xp.append(xp[-1] * xs)
+                yp.append(yp[-1] * ys)
+            a = np.empty((*xs.shape, m))
+            for col, (i, j) in enumerate(mono):
+                np.multiply(xp[i], yp[j], out=a[..., col])
+            a *= wts[..., None]
+            at = np.swapaxes(a, 1, 2)
+            ata = at @ a + 1e-12 * np.eye(m)[None]
+            atb = at @ (z * wts)[..., None]
+            sc = np.stack([h ** (i + j) for i, j in mono], axis=1)
+            coef = np.asarray(np.linalg.solve(ata, atb)[..., 0] / sc, dtype=np.float64)
         frame = np.stack([u, w, n], axis=1)
         ca, cb, cc, cd, ce = coef[:, ia], coef[:, ib], coef[:, ic], coef[:, ix], coef[:, iy]
         big_w = np.sqrt(1 + cd * cd + ce * ce)
