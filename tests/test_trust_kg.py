@@ -57,9 +57,11 @@ def test_binormal_twist_on_refined_jittered_meshes(case):
     for narrow strips): every ruling's K within 10 % (the issue's goal) of the exact
     −τ_g² (relative to the panel's largest |K|, at least 2 % of the surface's |K|).
 
-    Measured (n = 17, seed 5), refined 2× / 4×: cylinder 2.7 % / 3.6 %, sphere
-    0.02 % / 2.9 %, paraboloid 7.8 % / 5.5 %. Loop subdivision (the refinement
-    before): 97 % / 150 %, 2540 % / 2900 % at the boundary, 64 % / 212 %."""
+    Measured (n = 17, seed 5), refined 2× / 4×: cylinder 1.2 % / 1.0 %, sphere
+    0.01 % / 0.00 %, paraboloid 2.6 % / 2.7 % (degree-4 jets of the input; with the
+    refined mesh's own degree-2 jets 2.7 % / 3.6 %, 0.02 % / 2.9 %, 7.8 % / 5.5 %).
+    Loop subdivision (the refinement before): 97 % / 150 %, 2540 % / 2900 % at the
+    boundary, 64 % / 212 %."""
     fn, start, d, kscale = CASES[case]
     s0 = jittered(fn, 17, seed=5)
     e0 = s0.mean_edge_length
@@ -161,7 +163,10 @@ def test_binormal_twist_on_the_refined_rhino_hypar():
     z = 3 − 0.6x − 0.6y + 0.24xy) refined for 0.9 m strips, as ``panels`` does: binormal
     panels across it against the exact −τ_g². Worst ruling per panel, relative to its
     |K|max: measured 4.7 % and 6.0 % through the centre, 10-16 % for the panels that
-    pass near the corners; Loop subdivision (before) 49-59 %: it flattened the saddle."""
+    pass near the corners; Loop subdivision (before) 49-59 %: it flattened the saddle.
+    With the degree-4 jets of the input (``jet_normals_at``, adopted by the refined
+    mesh) 1.9 % and 2.1 % through the centre, 5.0-5.6 % near the corners (the mesh
+    turns its normal by 0.18 rad per edge)."""
     from pathlib import Path
 
     import trimesh
@@ -185,5 +190,41 @@ def test_binormal_twist_on_the_refined_rhino_hypar():
             tau = np.einsum("ij,jk,ik->i", t, H, np.cross(t, n)) / np.linalg.norm(g, axis=1)
             K = S.binormal(s, c, 0.9).gaussian_curvature()
             worst.append(float(np.abs(K + tau ** 2).max() / (tau ** 2).max()))
-    assert max(worst[2:4]) < 0.10  # the two through the centre (a = 2.5)
-    assert max(worst) < 0.25
+    assert max(worst[2:4]) < 0.05  # the two through the centre (a = 2.5): 2.4× margin
+    assert max(worst) < 0.10       # the issue's goal, 1.8× the measured
+
+
+# ------------------------------------------------------------- coarse meshes, the ends
+@pytest.mark.parametrize(("case", "n"), [("cylinder", 13), ("paraboloid", 11)])
+def test_binormal_twist_at_the_ends_on_coarse_meshes(case, n):
+    """Coarse jittered meshes (the normal turns 0.18 rad per edge on the cylinder at
+    n = 13, 0.12 on the paraboloid at n = 11), as given and refined twice: every ruling,
+    the two at the mesh boundary included, within 10 % (the issue's goal) of the exact
+    −τ_g². Measured worst 4.9 % / 4.8 % (cylinder), 0.9 % / 0.8 % (paraboloid); the
+    degree-2 jet normals before: 8.1 % / 11.0 %, 16.4 % / 16.0 %, at the ends."""
+    import warnings as _w
+    fn, start, d, kscale = CASES[case]
+    s0 = jittered(fn, n, seed=5)
+    for rounds in (0, 2):
+        s = refine_for_width(s0, 3 * s0.mean_edge_length / 4 * 1.01)[0] if rounds else s0
+        c = _across(s, start, d)
+        assert c.hit_boundary
+        Ke = -_tau_exact(case, np.asarray(c.points), np.asarray(c.tangents)) ** 2
+        with _w.catch_warnings():
+            _w.simplefilter("error")          # fine enough: no coarse-mesh warning
+            K = S.binormal(s, c, 2 * s.mean_edge_length).gaussian_curvature()
+        scale = max(float(np.abs(Ke).max()), 0.02 * kscale)
+        err = np.abs(K - Ke) / scale
+        assert err.max() < 0.10
+        assert max(err[0], err[-1]) < 0.10
+
+
+def test_too_coarse_a_mesh_says_so():
+    """The cylinder at n = 9 turns its normal by 0.28 rad per edge: the twist at the
+    panel ends is 12-30 % off (measured), and the panel says so with the numbers."""
+    fn, start, d, _ = CASES["cylinder"]
+    s = jittered(fn, 9, seed=5)
+    c = _across(s, start, d)
+    with pytest.warns(RuntimeWarning, match=r"too coarse .* turns 0\.2[5-9] rad") as rec:
+        S.binormal(s, c, 2 * s.mean_edge_length)
+    assert "edges of at most" in str(rec[0].message)

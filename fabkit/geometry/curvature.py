@@ -68,10 +68,13 @@ __all__ = [
     "CurvatureAt",
     "CurvatureSummary",
     "DirectionStatus",
+    "adopt_jet_normals",
     "asymptotic_directions",
     "conjugate_direction",
     "corner_areas",
     "curvature",
+    "jet_normal_spacing",
+    "jet_normals",
     "max_vertex_normals",
     "normal_curvature",
 ]
@@ -285,52 +288,129 @@ def _rings(surface: Surface, idx: NDArray[np.int64], rings: int) -> tuple[NDArra
 
 
 def _jet(surface: Surface, idx: NDArray[np.int64], guess: NDArray[np.float64], rings: int = 2,
-         iterations: int = 2, chunk: int = 20_000) -> tuple[NDArray[np.float64],
-                                                            NDArray[np.float64]]:
-    """Osculating jets of degree 2 at vertices ``idx``, in chunks (bounded memory)."""
+         iterations: int = 2, chunk: int = 20_000, degree: int = 2,
+         poly: list[NDArray[np.float64]] | None = None,
+         ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Osculating jets of degree ``degree`` at vertices ``idx``, in chunks (bounded memory).
+
+    ``poly``, when given (an empty list), receives the fitted height functions: the
+    (b, 3, 3) frames ``(u, w, n)`` of the last fit and the (b, m) coefficients of
+    ``_monomials(degree)`` in model units."""
     g = np.asarray(guess, dtype=np.float64)
     if len(g) == surface.n_vertices and len(idx) != surface.n_vertices:
         g = g[idx]
-    if len(idx) <= chunk:
-        return _jet_block(surface, idx, g, rings, iterations)
-    parts = [_jet_block(surface, idx[i:i + chunk], g[i:i + chunk], rings, iterations)
+    if degree != 2:
+        chunk = min(chunk, 5_000)          # (b, ~40, 15) design matrices
+    parts = [_jet_block(surface, idx[i:i + chunk], g[i:i + chunk], rings, iterations, degree)
              for i in range(0, len(idx), chunk)]
+    if poly is not None:
+        poly.append(np.concatenate([p[2] for p in parts]))
+        poly.append(np.concatenate([p[3] for p in parts]))
+    if len(parts) == 1:
+        return parts[0][0], parts[0][1]
     return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
 
 
-def _jet_block(surface: Surface, idx: NDArray[np.int64], guess: NDArray[np.float64],
-               rings: int, iterations: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Osculating jets of degree 2 (Cazals & Pouget, SGP 2003) at vertices ``idx``.
+def _monomials(degree: int) -> list[tuple[int, int]]:
+    """Exponents ``(i, j)`` of ``x^i y^j`` up to ``degree``: 1, x, y, x², xy, y², …"""
+    return [(i, d - i) for d in range(degree + 1) for i in range(d, -1, -1)]
 
-    Fits ``z = a x² + b xy + c y² + d x + e y + f`` by least squares to the
-    ``rings``-ring of each vertex, in a frame whose z-axis is the current normal
-    estimate (``guess`` first, then the fitted normal), and returns the fitted
-    unit normals (b, 3) and ambient shape tensors (b, 3, 3) at the vertices, in
-    this module's sign convention.
+
+#: Least neighbours of a degree-4 jet (15 coefficients). The 3-ring of an interior
+#: vertex holds ~37, of a boundary vertex ~20; corners take more rings until they have
+#: this many. Not more: on coarse meshes of curved surfaces (edge/R = 0.2) a wider
+#: neighbourhood costs more in the terms above degree 4 than it gains in conditioning
+#: (boundary normals of jittered cylinders and spheres, n = 9-13: worst 0.2-0.8° with
+#: 20, 0.6-3.8° with 28 or 36).
+JET4_MIN_POINTS = 20
+
+
+def _jet_block(surface: Surface, idx: NDArray[np.int64], guess: NDArray[np.float64],
+               rings: int, iterations: int, degree: int = 2,
+               ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
+                          NDArray[np.float64]]:
+    """Osculating jets (Cazals & Pouget, SGP 2003) at vertices ``idx``.
+
+    Fits a height function ``z = Σ c_ij x^i y^j`` (``i + j ≤ degree``) by least squares
+    to the ``rings``-ring of each vertex, in a frame whose z-axis is the current normal
+    estimate (``guess`` first, then the fitted normal), and returns the fitted unit
+    normals (b, 3) and ambient shape tensors (b, 3, 3) at the vertices, in this
+    module's sign convention, and the last fit's frames (b, 3, 3) (rows u, w, n) and
+    coefficients (b, m).
+
+    ``degree=2`` (the curvature estimator): ``z = a x² + b xy + c y² + d x + e y + f``
+    on the 2-ring. ``degree=4`` (the normals of strip frames, see
+    :func:`jet_normals`): by Cazals & Pouget a jet of degree n has a normal error of
+    order hⁿ; the degree-2 fit leaves the cubic terms of the height function
+    (a surface whose curvature changes, a paraboloid away from its apex) and, at the
+    boundary, where the neighbours lie on one side, the quartic ones in the normal:
+    0.1-0.4° (median) on jittered paraboloids, hypars, and at the boundary of
+    cylinders at edge/R = 0.1-0.2, against 0.001-0.05° for degree 4 (measured, seeds
+    1, 5, 7, n = 9-13). Degree 4 takes ``rings`` (3) rings, more where fewer than
+    :data:`JET4_MIN_POINTS` neighbours are in reach (boundary, corners).
     """
     v = surface.vertices
-    nb, mask = _rings(surface, idx, rings)
-    few = mask.sum(1) < 6
-    if few.any():
-        nb, mask = _rings(surface, idx, rings + 1)
+    if degree == 2:
+        nb, mask = _rings(surface, idx, rings)
+        few = mask.sum(1) < 6
+        if few.any():
+            nb, mask = _rings(surface, idx, rings + 1)
+    else:
+        nb, mask = _rings(surface, idx, rings)
+        for extra in (1, 2):
+            few = np.flatnonzero(mask.sum(1) < JET4_MIN_POINTS)
+            if not few.size:
+                break
+            nb2, mask2 = _rings(surface, idx[few], rings + extra)
+            width = max(nb.shape[1], nb2.shape[1])
+            nb = np.pad(nb, ((0, 0), (0, width - nb.shape[1])))
+            mask = np.pad(mask, ((0, 0), (0, width - mask.shape[1])))
+            nb[few, :nb2.shape[1]] = nb2
+            nb[few, nb2.shape[1]:] = 0
+            mask[few, :mask2.shape[1]] = mask2
+            mask[few, mask2.shape[1]:] = False
+    mono = _monomials(degree)
+    ix, iy = mono.index((1, 0)), mono.index((0, 1))
+    ia, ib, ic = mono.index((2, 0)), mono.index((1, 1)), mono.index((0, 2))
     n = _unit(np.array(guess, dtype=np.float64))
     p0 = v[idx]
     q = v[nb] - p0[:, None, :]
     wts = mask.astype(np.float64)
     tens = np.zeros((len(idx), 3, 3))
+    m = len(mono)
+    frame = np.zeros((len(idx), 3, 3))
+    coef: NDArray[np.float64] = np.zeros((len(idx), m))
     for _ in range(iterations):
         u, w = _tangent_frame(n)
         x, y, z = _dot(q, u[:, None]), _dot(q, w[:, None]), _dot(q, n[:, None])
-        a = np.stack([x * x, x * y, y * y, x, y, np.ones_like(x)], axis=-1) * wts[..., None]
-        # scale columns for conditioning: h = rms neighbour distance
+        # scaled for conditioning: h = rms neighbour distance
         h = np.sqrt((wts * (x * x + y * y)).sum(1) / np.maximum(wts.sum(1), 1))
         h = np.where(h > 0, h, 1.0)
-        sc = np.stack([h * h, h * h, h * h, h, h, np.ones_like(h)], axis=1)
-        a = a / sc[:, None, :]
-        ata = np.einsum("kni,knj->kij", a, a) + 1e-12 * np.eye(6)[None]
-        atb = np.einsum("kni,kn->ki", a, z * wts)
-        coef = np.linalg.solve(ata, atb[..., None])[..., 0] / sc
-        ca, cb, cc, cd, ce = coef[:, 0], coef[:, 1], coef[:, 2], coef[:, 3], coef[:, 4]
+        if degree == 2:  # the arithmetic it always had, bit for bit (refinement lifts on it)
+            a = np.stack([x * x, x * y, y * y, x, y, np.ones_like(x)], axis=-1) * wts[..., None]
+            sc2 = np.stack([h * h, h * h, h * h, h, h, np.ones_like(h)], axis=1)
+            a = a / sc2[:, None, :]
+            ata = np.einsum("kni,knj->kij", a, a) + 1e-12 * np.eye(6)[None]
+            atb = np.einsum("kni,kn->ki", a, z * wts)
+            c2 = np.linalg.solve(ata, atb[..., None])[..., 0] / sc2
+            coef = np.asarray(c2[:, [5, 3, 4, 0, 1, 2]], dtype=np.float64)  # 1 x y x² xy y²
+        else:            # x^i y^j over h^(i+j); batched BLAS (6× einsum for (b, ~40, 15))
+            xs, ys = x / h[:, None], y / h[:, None]
+            xp, yp = [np.ones_like(xs)], [np.ones_like(ys)]
+            for _ in range(degree):
+                xp.append(xp[-1] * xs)
+                yp.append(yp[-1] * ys)
+            a = np.empty((*xs.shape, m))
+            for col, (i, j) in enumerate(mono):
+                np.multiply(xp[i], yp[j], out=a[..., col])
+            a *= wts[..., None]
+            at = np.swapaxes(a, 1, 2)
+            ata = at @ a + 1e-12 * np.eye(m)[None]
+            atb = at @ (z * wts)[..., None]
+            sc = np.stack([h ** (i + j) for i, j in mono], axis=1)
+            coef = np.asarray(np.linalg.solve(ata, atb)[..., 0] / sc, dtype=np.float64)
+        frame = np.stack([u, w, n], axis=1)
+        ca, cb, cc, cd, ce = coef[:, ia], coef[:, ib], coef[:, ic], coef[:, ix], coef[:, iy]
         big_w = np.sqrt(1 + cd * cd + ce * ce)
         tx = u + cd[:, None] * n
         ty = w + ce[:, None] * n
@@ -345,7 +425,7 @@ def _jet_block(surface: Surface, idx: NDArray[np.int64], guess: NDArray[np.float
         tens = -t @ fi @ second @ fi @ np.swapaxes(t, 1, 2)
         n = n_new
     tens = 0.5 * (tens + np.swapaxes(tens, 1, 2))
-    return n, tens
+    return n, tens, frame, coef
 
 
 # ---------------------------------------------------------------------- estimator
@@ -829,3 +909,128 @@ def curvature(surface: Surface, estimator: str = "jet",
         else "rusinkiewicz/jet-normals", flat_tol=FLAT_REL / max(surface.diagonal, 1e-300))
     store[key] = result
     return result
+
+
+def jet_normals(surface: Surface, degree: int = 4) -> NDArray[np.float64]:
+    """(n, 3) unit vertex normals of osculating jets of ``degree`` (2 or 4).
+
+    What the frames of strip panels rest on (:func:`fabkit.strips.binormal.smooth_frame`):
+    a binormal panel's twist is the derivative of the normal along its centre line, so
+    the normal must be right to a small fraction of its turn per edge, at the mesh
+    boundary too. Degree 4 (3 rings, more at the boundary, see ``_jet_block``) has a
+    normal error of order h⁴ where degree 2 leaves the cubic terms of the height
+    function. Cached on the (immutable) surface.
+
+    Parameters
+    ----------
+    surface : Surface
+    degree : int
+        2 (the normals of :func:`curvature`'s jets) or 4 (default).
+
+    Returns
+    -------
+    (n, 3) float64, read-only
+        NaN at vertices no face refers to.
+    """
+    if degree not in (2, 4):
+        raise InvalidInput(f"degree must be 2 or 4, got {degree!r}")
+    if degree == 2:
+        return curvature(surface, "jet").normals
+    key = "_cache_jet_normals_4"
+    store = surface.__dict__
+    if key not in store:
+        guess = curvature(surface, "jet").normals
+        guess = np.where(np.isfinite(guess), guess, surface.vertex_normals)
+        # one fit in the frame of the degree-2 jet's normal: a second changes the normal
+        # by < 0.02° (jittered cylinders, spheres, paraboloids, hypars, n = 9-13)
+        poly: list[NDArray[np.float64]] = []
+        nrm, _ = _jet(surface, np.arange(surface.n_vertices), guess, rings=3,
+                      iterations=1, degree=4, poly=poly)
+        frame, coef = poly
+        bad = ~np.all(np.isfinite(nrm), axis=1) | ~np.all(np.isfinite(coef), axis=1)
+        nrm[bad] = guess[bad]
+        frame[bad] = np.stack((*_tangent_frame(guess[bad]), guess[bad]), axis=1)
+        coef[bad] = 0.0                   # a plane through the vertex
+        store[key] = _ro(nrm)
+        store["_cache_jet_poly_4"] = (_ro(frame), _ro(coef))
+    return store[key]  # type: ignore[no-any-return]
+
+
+def jet_normals_at(surface: Surface, faces: ArrayLike, barycentric: ArrayLike,
+                   ) -> NDArray[np.float64]:
+    """(k, 3) unit normals at surface points from the degree-4 jets of the face corners.
+
+    Each corner's jet (its degree-4 height function) gives its normal at the point's
+    offset from the corner, and these are blended with the barycentric weights. Unlike
+    the blend of the corner normals alone, whose derivative across a face is a
+    difference quotient, the derivative of this field is the blend of the jets' own
+    derivatives (their shape tensors and beyond), so the twist of a frame that follows
+    it converges inside each face: binormal panels on jittered paraboloids n = 9-13
+    (seeds 1, 5, refined 0-2 times) within 9.6 % of −τ_g² with the corner normals'
+    blend, 3.5 % with this. On a refined mesh (:func:`adopt_jet_normals`) the adopted
+    normals (this field at its vertices) are interpolated.
+
+    Parameters
+    ----------
+    surface : Surface
+    faces : (k,) int
+    barycentric : (k, 3) float
+
+    Returns
+    -------
+    (k, 3) float64
+    """
+    fid = check_indices(np.atleast_1d(np.asarray(faces)).ravel(), surface.n_faces, "faces",
+                        "faces")
+    w = as_float_array(np.atleast_2d(barycentric), (len(fid), 3), "barycentric")
+    nv = jet_normals(surface, 4)
+    corners = surface.faces[fid]
+    poly = surface.__dict__.get("_cache_jet_poly_4")
+    if poly is None:                           # adopted normals (a refined mesh)
+        return _unit(np.einsum("kj,kji->ki", w, nv[corners]))
+    frame, coef = poly[0][corners], poly[1][corners]                  # (k, 3, 3, 3), (k, 3, m)
+    p = np.einsum("kj,kji->ki", w, surface.vertices[corners])
+    d = p[:, None, :] - surface.vertices[corners]                     # (k, 3, 3)
+    x = np.einsum("kmi,kmi->km", d, frame[:, :, 0])
+    y = np.einsum("kmi,kmi->km", d, frame[:, :, 1])
+    gx = np.zeros_like(x)
+    gy = np.zeros_like(x)
+    for col, (i, j) in enumerate(_monomials(4)):
+        if i:
+            gx += coef[..., col] * i * x ** (i - 1) * y ** j
+        if j:
+            gy += coef[..., col] * j * x ** i * y ** (j - 1)
+    nq = _unit(frame[:, :, 2] - gx[..., None] * frame[:, :, 0] - gy[..., None] * frame[:, :, 1])
+    return _unit(np.einsum("km,kmi->ki", w, nq))
+
+
+
+def adopt_jet_normals(surface: Surface, normals: ArrayLike, spacing: float) -> None:
+    """Give ``surface`` the degree-4 jet normals of the mesh it was refined from.
+
+    A refined mesh (:func:`fabkit.geometry.refine.refine_for_width`) holds no more
+    information about the design surface than its input: jets fitted to its own
+    vertices (which lie on blended quadrics of the input) see the blend's errors, not
+    the design surface. The input's normals interpolated at the refined vertices are
+    what :func:`jet_normals` then returns.
+
+    Parameters
+    ----------
+    surface : Surface
+    normals : (n, 3) float
+        Unit normals at the vertices of ``surface``.
+    spacing : float
+        Mean edge length of the input mesh (model units): the scale below which the
+        normals carry no information (:func:`jet_normal_spacing`).
+    """
+    nrm = as_float_array(normals, (surface.n_vertices, 3), "normals")
+    surface.__dict__["_cache_jet_normals_4"] = _ro(_unit(nrm))
+    surface.__dict__["_cache_jet_normals_spacing"] = float(spacing)
+
+
+def jet_normal_spacing(surface: Surface) -> float:
+    """Spacing of the data behind :func:`jet_normals` (model units): the mean edge
+    length of the mesh the normals were fitted on (the input of a refinement), at least
+    the surface's own."""
+    own = float(surface.mean_edge_length)
+    return max(own, float(surface.__dict__.get("_cache_jet_normals_spacing", own)))

@@ -22,6 +22,15 @@ the input polyline while the interior moved left a kink one refined ring wide (|
 accurate on irregular meshes, so the lifted mesh keeps the design surface's curvature
 (worst ruling within 8 % on the same meshes, ``tests/test_trust_kg.py``).
 
+The refined mesh holds no more information about the design surface than its input,
+so it adopts the input's degree-4 jet normals at its vertices
+(:func:`fabkit.geometry.curvature.adopt_jet_normals`) for the frames of strip panels:
+jets fitted to the refined vertices see the blend of the input's quadrics, not the
+design surface (binormal panels on jittered cylinders and paraboloids, n = 9-13,
+refined twice: worst ruling 14-33 % off −τ_g² with the refined mesh's own
+degree-4 jets, within 7.4 % at n = 11-13 with the adopted normals,
+``tests/test_trust_kg.py``).
+
 How far the refined mesh moved from the input is measured (vertex to input-mesh
 distance) and reported.
 """
@@ -30,10 +39,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from fabkit.errors import GeometryError
+from fabkit.geometry.curvature import adopt_jet_normals, jet_normal_spacing, jet_normals_at
 from fabkit.geometry.surface import Surface
 
 __all__ = ["Refinement", "lift_onto_jets", "refine_for_width"]
@@ -135,16 +146,21 @@ def refine_for_width(surface: Surface, width: float, *, edges_per_width: float =
         raise GeometryError(f"could not refine {surface.name} by subdivision ({exc}); "
                             "refine or remesh it in the modeller, or give a wider strip"
                             ) from None
-    Vl = lift_onto_jets(surface, np.asarray(Vu, dtype=np.float64))
+    Vu = np.asarray(Vu, dtype=np.float64)
+    at = surface.locate(Vu)
+    Vl = lift_onto_jets(surface, Vu, at)
     Fl = np.asarray(Fu)
     out = Surface(Vl, np.asarray(Fl), units=surface.units, name=surface.name)
+    if out.n_vertices == len(Vl):  # no vertex dropped: the input's normals, interpolated
+        adopt_jet_normals(out, jet_normals_at(surface, at.faces, at.barycentric),
+                          jet_normal_spacing(surface))
     loc = surface.locate(out.vertices)
     moved = float(np.max(loc.distance)) if len(out.vertices) else 0.0
     h1 = float(out.mean_edge_length)
     return out, Refinement(rounds, n0, out.n_faces, h0, h1, moved, width / h1, capped)
 
 
-def lift_onto_jets(surface: Surface, points: np.ndarray) -> np.ndarray:
+def lift_onto_jets(surface: Surface, points: np.ndarray, at: Any = None) -> np.ndarray:
     """Points on the faces of ``surface`` lifted onto its osculating jets.
 
     A point at barycentric ``b`` of face ``(i, j, k)`` becomes ``Σ_m b_m q_m`` with
@@ -161,13 +177,15 @@ def lift_onto_jets(surface: Surface, points: np.ndarray) -> np.ndarray:
     surface : Surface
     points : (p, 3) float
         Points on the mesh (model units), e.g. the edge midpoints of an upsampled mesh.
+    at : Location, optional
+        ``surface.locate(points)`` when the caller has it.
 
     Returns
     -------
     (p, 3) float64
     """
     p = np.asarray(points, dtype=np.float64)
-    loc = surface.locate(p)
+    loc = surface.locate(p) if at is None else at
     cv = surface.curvature(estimator="jet")
     corners = surface.faces[np.asarray(loc.faces)]                  # (p, 3)
     w = np.asarray(loc.barycentric, dtype=np.float64)               # (p, 3)
