@@ -161,6 +161,35 @@ def test_sphere_first_piece_from_the_end():
     assert c.meta["anchor"] in (0.0, pytest.approx(c.meta["anchors_tried"][2]))
 
 
+@pytest.mark.parametrize(("n", "seed"), [(25, 3), (33, 1), (41, 2)])
+def test_sphere_two_pieces_on_a_jittered_mesh(n: int, seed: int):
+    """The case above on irregular meshes (Delaunay of jittered points on the exact
+    sphere): still ⌈1800 / ℓ⌉ = 2 pieces. The start sample of a piece anchored at the
+    level set's end sits where the distance field is known to the mesh's resolution
+    (here up to 8 % of τ outside the band over half a segment); that must not make
+    the three-piece middle start win (it did for n = 41, seed 2)."""
+    from _meshes import jittered
+    R, w, tau = 1000.0, 300.0, 0.07
+    span = 1800.0 / (R * math.cos(w / R))
+
+    def fn(u, v):
+        U, V = 0.5 * span * u, -0.2 + 0.325 * (v + 1.0)
+        return np.stack([R * np.cos(V) * np.cos(U), R * np.cos(V) * np.sin(U),
+                         R * np.sin(V)], -1)
+
+    s = jittered(fn, n, seed, name="sphere_band")
+    t = np.linspace(-span / 2, span / 2, 200)
+    src = np.stack([R * np.cos(t), R * np.sin(t), np.zeros(200)], -1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        p = evolve(s, width=w, tolerance=tau, source=src, sides="left", max_curves=2)
+    ell = 2 * R * math.acos(math.sin(w * (1 - tau) / R) / math.sin(w * (1 + tau) / R))
+    c = p.curves[1]
+    assert c.length == pytest.approx(1800.0, rel=0.03)
+    assert c.meta["n_pieces"] == math.ceil(c.length / ell) == 2
+    assert len(c.breakpoints) == 1
+
+
 def test_boundary_polylines_of_a_straight_cut():
     s = surfaces.plane(1000.0, 1000.0, resolution=11)
     cen = s.vertices[s.faces].mean(axis=1)

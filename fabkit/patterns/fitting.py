@@ -307,15 +307,22 @@ def _chain(surface: Surface, fitter: _Fitter, level: SurfaceCurve, at: float,
             "first_length": float(bwd.length + fwd.length)}
 
 
-def _band_share(surface: Surface, fitter: _Fitter, cand: dict[str, Any]) -> float:
-    """Share of a candidate's samples within the band |d − c| ≤ τ·w."""
-    vals = []
+def _out_of_band_length(surface: Surface, fitter: _Fitter, cand: dict[str, Any]) -> float:
+    """Length of a candidate outside the band |d − c| ≤ τ·w (each segment counted by
+    the share of its two ends outside), over the pieces the curve keeps: a ray of
+    (almost) no length at an end anchor's outer side is dropped from the curve, so
+    it is left out here too."""
+    tiny = 0.05 * surface.mean_edge_length
+    out = 0.0
     for ch in cand["chains"]:
         for c in ch:
+            if c.length < tiny:
+                continue
             r = (fitter.f.at_curve(c) - fitter.c) / fitter.w
-            vals.append(np.abs(r) <= fitter.tau * (1.0 + 1e-9))
-    v = np.concatenate(vals) if vals else np.zeros(0, bool)
-    return float(v.mean()) if v.size else 0.0
+            o = (np.abs(r) > fitter.tau * (1.0 + 1e-9)).astype(np.float64)
+            seg = np.diff(c.arc_length)
+            out += float(seg @ (0.5 * (o[:-1] + o[1:])))
+    return out
 
 
 def _fit_curve(surface: Surface, fitter: _Fitter, level: SurfaceCurve, min_piece: float,
@@ -351,9 +358,11 @@ def _fit_curve(surface: Surface, fitter: _Fitter, level: SurfaceCurve, min_piece
 
             def key(c: dict[str, Any]) -> tuple[int, int, float]:
                 return (int(any(c["stalled"])), c["n_pieces"], -round(c["length"], 6))
-            # the candidate must follow the same level set: as long within the band
-            if key(cand) < key(best) and _band_share(surface, fitter, cand) >= \
-                    _band_share(surface, fitter, best) - 1e-9 and \
+            # the candidate must follow the same level set: as long within the band,
+            # up to one mean edge (the start sample at the level set's end sits where
+            # the distance field is known to about the mesh's resolution)
+            if key(cand) < key(best) and _out_of_band_length(surface, fitter, cand) <= \
+                    _out_of_band_length(surface, fitter, best) + surface.mean_edge_length and \
                     cand["length"] <= L * (1.0 + fitter.tau) + 2.0 * fitter.w:
                 best = cand
     chains, stalled, capped, info = (best["chains"], best["stalled"], best["capped"],
