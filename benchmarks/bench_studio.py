@@ -293,6 +293,65 @@ def bench_http(N: int, updates: int) -> tuple[dict[str, float], float] | None:
             proc.wait(timeout=30)
 
 
+def bench_factor(N: int, rounds: int = 15, reps: int = 5) -> dict[str, dict[str, float]] | None:
+    """The factorisation of the studio's ``J Jᵀ + εI`` (after one drag step, in the
+    order of its first factorisation) by :class:`~fabkit.origami.design_cholesky.
+    SupernodalPattern` in its variants, interleaved round by round in this run (median
+    CPU ms of a factorisation), with the supernode counts and the back-substitution:
+    the fundamental supernodes with row-by-row triangular solves (before relaxed
+    amalgamation), relaxed supernodes with the same, relaxed with blocked ones (the
+    default)."""
+    import fabkit.origami.design_cholesky as dch
+    from fabkit.origami import DesignSolver
+    kern = dch.supernodal_kernels()
+    if kern is None:
+        return None
+    m, X = _mesh(N)
+    s = DesignSolver(m, X)
+    _, J = s._free_jac(s.X)
+    s._new_factor(J, s._transpose(J))
+    k = (N // 2) * (N + 1) + N // 2
+    dx0 = np.zeros_like(X)
+    dx0[k] = 0.0005 * float(np.linalg.norm(np.ptp(X, axis=0))) * _direction()
+    s.step(dx0)
+    _, J = s._free_jac(s.X)
+    pat = s._pattern
+    assert pat is not None and pat.q is not None
+    data = pat.values(J, s._transpose(J))[pat.perm]
+    data[pat.p_diag] += 1e-10 * data[pat.p_diag].mean()  # DesignSolver's regularisation
+    plain = dch.SupernodalPattern(pat.p_indptr, pat.p_indices, kern, relax=False)
+    relaxed = dch.SupernodalPattern(pat.p_indptr, pat.p_indices, kern)
+    block = dch._BLOCK
+    variants = {"fundamental supernodes, row-by-row trsm (before)": (plain, 1 << 30),
+                "relaxed supernodes, row-by-row trsm": (relaxed, 1 << 30),
+                f"relaxed supernodes, trsm in blocks of {block} (default)": (relaxed, block)}
+    times: dict[str, list[float]] = {name: [] for name in variants}
+    b = np.random.default_rng(0).standard_normal(plain.n)
+    try:
+        for _ in range(rounds):
+            for name, (p, blk) in variants.items():
+                dch._BLOCK = blk
+                c = time.process_time()
+                for _ in range(reps):
+                    f = p.factor(data)
+                times[name].append((time.process_time() - c) / reps)
+    finally:
+        dch._BLOCK = block
+    out = {}
+    for name, (p, _blk) in variants.items():
+        f = p.factor(data)
+        assert f is not None
+        c = time.process_time()
+        for _ in range(20):
+            f.solve(b)
+        sw = np.diff(p.sf)
+        out[name] = {"factor": float(np.median(times[name])),
+                     "solve": (time.process_time() - c) / 20,
+                     "supernodes": float(len(sw)), "single": float(np.sum(sw == 1)),
+                     "stored": float(p.nnz_stored), "fill": float(p.nnz_l)}
+    return out
+
+
 def bench_dense(N: int, tol: float = 1e-10) -> dict[str, float]:
     """One drag update the naive way: dense pinv projection + pinv Newton."""
     from fabkit.origami import DesignTopology
@@ -366,6 +425,13 @@ def main() -> None:
         print(f"    of both: c(x) / Jacobian values (kernel)       {prof['eval']:6.1f} ms  "
               f"({prof['n_eval']:.1f} per update)")
         print(f"  light state + JSON of the reply (f32 vertices)   {prof['json']:6.1f} ms")
+    fac = bench_factor(N)
+    if fac is not None:
+        print("\nfactorisation of J Jᵀ + εI (after one drag step; median cpu, interleaved):")
+        for name, t in fac.items():
+            print(f"  {name:52s} {1e3 * t['factor']:6.2f} ms  solve {1e3 * t['solve']:5.2f} ms  "
+                  f"{t['supernodes']:4.0f} supernodes ({t['single']:.0f} of one column), "
+                  f"{t['stored'] / t['fill'] - 1:5.1%} explicit zeros")
     step = rows[0][1]["cpu"]
     print("studio update / DesignSolver.step (cpu, same run): " + ", ".join(
         f"{name} {t['cpu'] / step:.2f}" for name, t, _ in rows[2:]))

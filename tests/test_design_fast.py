@@ -260,3 +260,63 @@ def test_supernodal_cholesky_solves_and_refuses_an_indefinite_matrix() -> None:
     bad = Ap.data.copy()
     bad[d] -= 0.5 * (lam[0] + lam[-1])
     assert pat.factor(bad) is None
+
+
+def test_relaxed_supernodes_solve_as_the_fundamental_ones() -> None:
+    """Relaxed amalgamation (#23) keeps the solve: a random SPD matrix with the pattern
+    of a 10×10 Miura's J Jᵀ, in SuperLU's minimum-degree order (not a postorder of
+    the elimination tree: the pattern postorders it itself), solved by the relaxed and
+    the fundamental supernodes and by scipy's ``spsolve``; each meets the
+    backward-stable bound of a Cholesky (n·ulp·|A|·|y|, 2× margin) and they agree to
+    the forward bound (that times the condition number). The relaxed pattern has fewer
+    supernodes, the same fill ``nnz_l`` and stores its explicit zeros on top.
+    """
+    pytest.importorskip("numba")
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
+    from fabkit.origami.design_cholesky import SupernodalPattern, supernodal_kernels
+    kern = supernodal_kernels()
+    assert kern is not None
+    m, X = _miura(10)
+    s = DesignSolver(m, X)
+    _, J = s._free_jac(s.X)
+    s._new_factor(J, s._transpose(J))  # the order (SuperLU's MMD on A + Aᵀ)
+    pat = s._pattern
+    assert pat is not None and pat.q is not None
+    rng = np.random.default_rng(23)
+    Jr = sp.csr_matrix((rng.standard_normal(J.nnz), J.indices, J.indptr), shape=J.shape)
+    data = pat.values(Jr, Jr.T.tocsr())[pat.perm]
+    data[pat.p_diag] += 1e-3 * data[pat.p_diag].mean()
+    n = len(pat.p_indptr) - 1
+    A = sp.csc_matrix((data, pat.p_indices, pat.p_indptr), shape=(n, n))
+    plain = SupernodalPattern(pat.p_indptr, pat.p_indices, kern, relax=False)
+    relaxed = SupernodalPattern(pat.p_indptr, pat.p_indices, kern)
+    assert plain.post is None  # kept in the given order
+    assert relaxed.post is not None  # the MMD order was not a postorder
+    assert len(relaxed.sf) < len(plain.sf) and relaxed.width >= 8
+    assert relaxed.nnz_l == plain.nnz_l == plain.nnz_stored
+    assert relaxed.nnz_stored > relaxed.nnz_l
+    Ad = A.toarray()
+    lam = np.linalg.eigvalsh(Ad)
+    b = rng.standard_normal((n, 2))
+    ys = []
+    for f in (plain.factor(data), relaxed.factor(data)):
+        assert f is not None
+        y = f.solve(b)
+        np.testing.assert_array_equal(f.solve(b[:, 1]), y[:, 1])
+        ys.append(y)
+    ys.append(np.column_stack([spla.spsolve(A, b[:, k]) for k in range(2)]))
+    for y in ys:
+        for k in range(2):
+            bound = 2.0 * n * 2.2e-16 * lam[-1] * np.linalg.norm(y[:, k])
+            assert np.linalg.norm(Ad @ y[:, k] - b[:, k]) <= bound
+    cond = lam[-1] / lam[0]
+    for y in ys[1:]:
+        for k in range(2):
+            tol = 4.0 * n * 2.2e-16 * cond * np.linalg.norm(ys[0][:, k])
+            assert np.linalg.norm(y[:, k] - ys[0][:, k]) <= tol
+    # not SPD: refused with the relaxed supernodes as well
+    bad = data.copy()
+    bad[pat.p_diag] -= 0.5 * (lam[0] + lam[-1])
+    assert relaxed.factor(bad) is None

@@ -6,12 +6,17 @@ does the symbolic work once for the ordered pattern ``P A Pᵀ`` (the eliminatio
 tree and the column structure of ``L`` by row subtrees, Liu 1990 / Davis, *Direct
 Methods for Sparse Linear Systems* §4; the fundamental supernodes — runs of
 columns with nested identical structure — and, per supernode, the list of
-earlier supernodes that update it); :meth:`SupernodalPattern.factor` is then a
+earlier supernodes that update it) — by default relaxed: the elimination tree
+postordered (same fill) and a supernode merged into its parent when the explicit
+zeros that adds stay small (:data:`RELAX_COLS`, :data:`RELAX_ZEROS`; on a 32×32
+Miura's J Jᵀ 555 supernodes, 392 of them one column wide, become 199, 51 of
+width one, for 5 % more stored entries); :meth:`SupernodalPattern.factor` is then a
 numeric left-looking supernodal factorisation: each supernode's block (its rows
 × its columns, dense, row-major) is assembled from ``A``, updated by the blocks
 of its descendants (a dense product ``L_d[rows ≥ f] L_d[rows in s]ᵀ`` through
 BLAS for wide ones, scattered by the row map), then factorised (dense Cholesky of
-the diagonal block, triangular solve of the rows below). Compared with SuperLU's
+the diagonal block, triangular solve of the rows below in column blocks with a
+BLAS product between them). Compared with SuperLU's
 LU of the same ordered matrix it does half the arithmetic, no pivoting, keeps one
 triangle, and most of its arithmetic is in a few dense blocks.
 
@@ -26,6 +31,7 @@ import math
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from fabkit._util.jit import njit_or_none
@@ -35,24 +41,28 @@ __all__ = ["SupernodalFactor", "SupernodalPattern", "supernodal_kernels"]
 #: Supernodes at least this wide go through BLAS (dense product, LAPACK Cholesky);
 #: narrower ones through plain loops (a BLAS call costs more than their arithmetic).
 _WIDE = 8
+#: Column block of the triangular solve of a wide supernode's rows below its
+#: diagonal block: within a block plain loops, between blocks a BLAS product.
+_BLOCK = 16
 
 
 def supernodal_kernels() -> tuple[Any, Any, Any] | None:
     """The jitted (symbolic, numeric, solve) kernels, or None without numba."""
-    ks = (njit_or_none(_symbolic), _numeric_kernel(), njit_or_none(_solve))
+    ks = (njit_or_none(_symbolic), _fast_kernel(_numeric), njit_or_none(_solve))
     return None if any(k is None for k in ks) else ks  # type: ignore[return-value]
 
 
 @functools.cache
-def _numeric_kernel() -> Any:
-    """:func:`_numeric` jitted with reassociation allowed (the dot products of its loops
-    vectorise: ~20 % less time on a 32×32 Miura's J Jᵀ) but NaN / inf kept meaningful
-    (its pivot tests rely on them); None without numba."""
+def _fast_kernel(fn: Any) -> Any:
+    """``fn`` (:func:`_numeric`) jitted with reassociation allowed (the dot products of
+    its loops vectorise: ~20 % less time on a 32×32 Miura's J Jᵀ) but NaN / inf kept
+    meaningful (its pivot tests rely on them); None without numba. (The solve gains
+    nothing from it: it is bound by reading ``L``.)"""
     try:
         import numba
     except ImportError:  # optional dependency
         return None
-    return numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})(_numeric)
+    return numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})(fn)
 
 
 def _symbolic(ap: NDArray[np.int64], ai: NDArray[np.int64], n: int
@@ -108,7 +118,8 @@ def _symbolic(ap: NDArray[np.int64], ai: NDArray[np.int64], n: int
 def _numeric(ap: NDArray[np.int64], ai: NDArray[np.int64], ax: NDArray[np.float64],
              sf: NDArray[np.int64], rp: NDArray[np.int64], ri: NDArray[np.int64],
              off: NDArray[np.int64], up: NDArray[np.int64], U: NDArray[np.int64],
-             lx: NDArray[np.float64], rel: NDArray[np.int64], wide: int) -> int:  # pragma: no cover
+             lx: NDArray[np.float64], rel: NDArray[np.int64], wide: int,
+             block: int) -> int:  # pragma: no cover
     """Left-looking supernodal Cholesky of ``(ap, ai, ax)`` (CSC, full symmetric) into ``lx``.
 
     Supernode ``s``: columns ``sf[s]:sf[s+1]`` (width ``w``), rows ``ri[rp[s]:rp[s+1]]``
@@ -172,12 +183,20 @@ def _numeric(ap: NDArray[np.int64], ai: NDArray[np.int64], ax: NDArray[np.float6
                     return f + a
                 for b in range(w):
                     B[a, b] = L11[a, b]
-            for a in range(w, m):  # the rows below: B[w:] ← B[w:] L11⁻ᵀ, row by row
-                for c in range(w):
-                    acc = B[a, c]
-                    for k in range(c):
-                        acc -= B[a, k] * L11[c, k]
-                    B[a, c] = acc / L11[c, c]
+            # the rows below: B[w:] ← B[w:] L11⁻ᵀ by column blocks of _BLOCK, each
+            # solved row by row, then taken out of the columns after it (BLAS)
+            for k0 in range(0, w, block):
+                k1 = min(k0 + block, w)
+                for a in range(w, m):
+                    for c in range(k0, k1):
+                        acc = B[a, c]
+                        for k in range(k0, c):
+                            acc -= B[a, k] * L11[c, k]
+                        B[a, c] = acc / L11[c, c]
+                if k1 < w and m > w:
+                    Xk = np.ascontiguousarray(B[w:, k0:k1])
+                    Lk = np.ascontiguousarray(L11[k1:, k0:k1])
+                    B[w:, k1:] -= np.dot(Xk, Lk.T)
             continue
         for c in range(w):
             cc = o + c * w
@@ -241,6 +260,81 @@ def _solve(sf: NDArray[np.int64], rp: NDArray[np.int64], ri: NDArray[np.int64],
                 tmp[k] += lx[o + c * w + k] * xc
 
 
+#: Relaxed amalgamation (CHOLMOD's defaults, Ashcraft & Grimes 1989): a supernode
+#: merges into its parent (contiguous in the postorder) when the merged one has at
+#: most ``RELAX_COLS[0]`` columns, or at most ``RELAX_COLS[k]`` columns and explicit
+#: zeros under ``RELAX_ZEROS[k - 1]`` of its stored lower-trapezoid entries, or any
+#: width with zeros under ``RELAX_ZEROS[-1]``.
+RELAX_COLS = (4, 16, 48)
+RELAX_ZEROS = (0.8, 0.1, 0.05)
+
+
+def _postorder(parent: NDArray[np.int64]) -> NDArray[np.int64]:
+    """A postorder of the forest ``parent`` (−1: a root): children in increasing order,
+    each subtree contiguous and ending at its root."""
+    n = len(parent)
+    kids: list[list[int]] = [[] for _ in range(n)]
+    roots: list[int] = []
+    for j in range(n):
+        (roots if parent[j] < 0 else kids[int(parent[j])]).append(j)
+    out = np.empty(n, dtype=np.int64)
+    k = 0
+    for r in roots:
+        stack = [(r, 0)]
+        while stack:
+            v, i = stack.pop()
+            if i < len(kids[v]):
+                stack.append((v, i + 1))
+                stack.append((kids[v][i], 0))
+            else:
+                out[k] = v
+                k += 1
+    return out
+
+
+def _amalgamate(sf: NDArray[np.int64], rows: list[NDArray[np.int64]]
+                ) -> tuple[NDArray[np.int64], list[NDArray[np.int64]]]:
+    """Relaxed supernodes from the fundamental ones (columns ``sf``, row lists ``rows``,
+    in a postorder): supernode ``j`` joins the (merged) supernode that starts right
+    after it when that one holds its parent and the explicit zeros stay within
+    :data:`RELAX_COLS` / :data:`RELAX_ZEROS`; the merged rows are the union (``j``'s
+    rows below its columns lie in its parent's structure)."""
+    ns = len(sf) - 1
+    w = np.diff(sf).astype(np.int64)
+    m = np.array([len(r) for r in rows], dtype=np.int64)
+    owner = np.repeat(np.arange(ns), w)
+    par = np.array([owner[r[wj]] if len(r) > wj else -1 for r, wj in zip(rows, w)])
+    zeros = np.zeros(ns, dtype=np.int64)
+    rep = np.arange(ns)  # the merged supernode (its first member) of each
+    head = np.ones(ns, dtype=bool)
+    for j in range(ns - 2, -1, -1):
+        p = par[j]
+        if p < 0 or rep[p] != rep[j + 1]:
+            continue
+        r = rep[j + 1]
+        wn, mn = w[j] + w[r], w[j] + m[r]
+        z = zeros[j] + zeros[r] + w[j] * (w[j] + m[r] - m[j])
+        frac = z / (wn * (wn + 1) // 2 + wn * (mn - wn))
+        c0, c1, c2 = RELAX_COLS
+        if not (wn <= c0 or (wn <= c1 and frac < RELAX_ZEROS[0])
+                or (wn <= c2 and frac < RELAX_ZEROS[1]) or frac < RELAX_ZEROS[2]):
+            continue
+        # j becomes the merged supernode's first member
+        w[j], m[j], zeros[j] = wn, mn, z
+        head[r] = False
+        rep[rep == r] = j
+    keep = np.nonzero(head)[0]
+    out_rows = []
+    for a, s0 in enumerate(keep):
+        s1 = keep[a + 1] if a + 1 < len(keep) else ns
+        if s1 - s0 == 1:
+            out_rows.append(rows[s0])
+        else:  # the columns of all members and their rows below
+            out_rows.append(np.unique(np.concatenate([np.arange(sf[s0], sf[s1]),
+                                                      *rows[s0:s1]])))
+    return np.concatenate([sf[keep], [sf[-1]]]).astype(np.int64), out_rows
+
+
 class SupernodalPattern:
     """The symbolic supernodal Cholesky of one symmetric CSC pattern (``n × n``).
 
@@ -249,15 +343,36 @@ class SupernodalPattern:
     indptr, indices : CSC structure of the full (both triangles) symmetric matrix,
         diagonal included, in the elimination order (already permuted).
     kernels : the result of :func:`supernodal_kernels`.
+    relax : postorder the elimination tree and amalgamate (:func:`_amalgamate`);
+        False: the fundamental supernodes in the given order.
     """
 
     def __init__(self, indptr: NDArray[Any], indices: NDArray[Any],
-                 kernels: tuple[Any, Any, Any]) -> None:
+                 kernels: tuple[Any, Any, Any], relax: bool = True) -> None:
         self.kernels = kernels
-        self.ap = np.ascontiguousarray(indptr, dtype=np.int64)
-        self.ai = np.ascontiguousarray(indices, dtype=np.int64)
-        n = self.n = len(self.ap) - 1
-        lp, li = kernels[0](self.ap, self.ai, n)
+        ap = np.ascontiguousarray(indptr, dtype=np.int64)
+        ai = np.ascontiguousarray(indices, dtype=np.int64)
+        n = self.n = len(ap) - 1
+        lp, li = kernels[0](ap, ai, n)
+        #: ``post[i]``: the column of the given order that is column ``i`` here (a
+        #: postorder of the elimination tree: same fill, children just before their
+        #: parents, which amalgamation needs); None when the given order is one
+        self.post: NDArray[np.int64] | None = None
+        self.dmap: NDArray[np.int64] | None = None  # data of the given CSC → here
+        if relax:
+            cnt = np.diff(lp)
+            parent = np.where(cnt > 1, li[np.minimum(lp[:-1] + 1, len(li) - 1)], -1)
+            post = _postorder(parent)
+            if not np.array_equal(post, np.arange(n)):
+                idx = sp.csc_matrix((np.arange(1, len(ai) + 1, dtype=np.float64), ai, ap),
+                                    shape=(n, n))
+                B = idx[post][:, post].tocsc()
+                B.sort_indices()
+                self.post, self.dmap = post.astype(np.int64), B.data.astype(np.int64) - 1
+                ap = B.indptr.astype(np.int64)
+                ai = B.indices.astype(np.int64)
+                lp, li = kernels[0](ap, ai, n)
+        self.ap, self.ai = ap, ai
         cnt = np.diff(lp)
         # fundamental supernodes: j joins j−1 when it is j−1's parent and their
         # structures nest (|L(:, j−1)| = |L(:, j)| + 1)
@@ -266,18 +381,21 @@ class SupernodalPattern:
         join[1:] = (cnt[:-1] > 1) & (first_below[:-1] == np.arange(1, n)) & (
             cnt[:-1] == cnt[1:] + 1)
         sf = np.concatenate([np.nonzero(~join)[0], [n]]).astype(np.int64)
+        rows = [li[lp[f]:lp[f + 1]] for f in sf[:-1]]
+        if relax:
+            sf, rows = _amalgamate(sf, rows)
         sw = np.diff(sf)
-        sm = cnt[sf[:-1]]
+        sm = np.array([len(r) for r in rows], dtype=np.int64)
         self.sf = sf
         self.rp = np.concatenate([[0], np.cumsum(sm)]).astype(np.int64)
-        self.ri = np.concatenate([li[lp[f]:lp[f + 1]] for f in sf[:-1]]).astype(np.int64)
+        self.ri = np.concatenate(rows).astype(np.int64)
         self.off = np.concatenate([[0], np.cumsum(sm * sw)]).astype(np.int64)
         owner = np.repeat(np.arange(len(sw)), sw)
         # who updates whom: supernode d's rows below its columns, in runs per owner
         ups: list[tuple[int, int, int, int]] = []
         for d in range(len(sw)):
-            rows = self.ri[self.rp[d]:self.rp[d + 1]]
-            own = owner[rows[sw[d]:]]
+            rows_d = self.ri[self.rp[d]:self.rp[d + 1]]
+            own = owner[rows_d[sw[d]:]]
             if own.size == 0:
                 continue
             cut = np.nonzero(np.diff(own))[0] + 1
@@ -290,7 +408,10 @@ class SupernodalPattern:
         U = np.array(ups, dtype=np.int64).reshape(-1, 4)
         self.up = np.searchsorted(U[:, 0], np.arange(len(sw) + 1)).astype(np.int64)
         self.U = np.ascontiguousarray(U[:, 1:])
+        #: entries of L (the fill of the order), and its lower triangle as stored (with
+        #: the explicit zeros of the amalgamated supernodes)
         self.nnz_l = int(lp[-1])
+        self.nnz_stored = int(np.sum(sw * sm - sw * (sw - 1) // 2))
         self.rel = np.zeros(n, np.int64)
         self.width = int(sw.max()) if sw.size else 0
 
@@ -298,10 +419,12 @@ class SupernodalPattern:
         """The numeric factor of the matrix with these ``data`` (CSC order), or None when
         a pivot is not positive (not numerically SPD: the caller falls back to LU)."""
         lx = np.empty(self.off[-1])
+        ax = np.ascontiguousarray(data if self.dmap is None else data[self.dmap],
+                                  dtype=np.float64)
         try:
-            bad = self.kernels[1](self.ap, self.ai, np.ascontiguousarray(data, dtype=np.float64),
+            bad = self.kernels[1](self.ap, self.ai, ax,
                                   self.sf, self.rp, self.ri, self.off, self.up, self.U, lx,
-                                  self.rel, _WIDE)
+                                  self.rel, _WIDE, _BLOCK)
         except np.linalg.LinAlgError:  # LAPACK's Cholesky of a wide block (numba raises)
             return None
         if bad >= 0:
@@ -319,12 +442,17 @@ class SupernodalFactor:
     def solve(self, b: NDArray[np.float64]) -> NDArray[np.float64]:
         """``y`` (n,) or (n, k) for ``b`` of the same shape."""
         pat = self.pattern
-        y = np.array(b, dtype=np.float64)
+        post = pat.post
+        y = np.array(b if post is None else b[post], dtype=np.float64)
         if y.ndim == 1:
             pat.kernels[2](pat.sf, pat.rp, pat.ri, pat.off, self.lx, y, self._tmp)
+        else:
+            for i in range(y.shape[1]):  # contiguous columns: one compiled signature
+                col = np.ascontiguousarray(y[:, i])
+                pat.kernels[2](pat.sf, pat.rp, pat.ri, pat.off, self.lx, col, self._tmp)
+                y[:, i] = col
+        if post is None:
             return y
-        for i in range(y.shape[1]):  # contiguous columns: one compiled signature
-            col = np.ascontiguousarray(y[:, i])
-            pat.kernels[2](pat.sf, pat.rp, pat.ri, pat.off, self.lx, col, self._tmp)
-            y[:, i] = col
-        return y
+        out = np.empty_like(y)
+        out[post] = y
+        return out
