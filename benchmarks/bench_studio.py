@@ -13,7 +13,11 @@ then Newton–Raphson back to ``|c|∞ <= 1e-10``. Measured through the public A
   the cursor distance, as the page sends it), in this process, for each of
   :data:`VARIANTS` (the settings before issue #23; today's path with SuperLU
   refactorisations and CG on a stale factor; the supernodal Cholesky; a fresh factor
-  per update with chord Newton), interleaved update by update in the same run;
+  per update with chord Newton, with the fundamental supernodes and row-by-row
+  triangular solves as before relaxed amalgamation, and the default), interleaved
+  update by update in the same run;
+- the factorisation of the studio's J Jᵀ alone, the same supernodal variants
+  interleaved (:func:`bench_factor`);
 - a cProfile (CPU time) of the studio update: the Eq. 9 solve and the Newton
   correction, and across both the factorisations of ``J Jᵀ``, the back-substitutions,
   the evaluations of c(x) / J, the JSON; with the counts per update;
@@ -99,6 +103,12 @@ VARIANTS: dict[str, dict[str, object]] = {
         "fabkit.origami.design_linalg.CHOLESKY": True,
         "fabkit.studio.session.DRAG_REFACTOR": True,
         "fabkit.studio.session.DRAG_PREDICT": True},
+    "Cholesky, fresh factor, fundamental supernodes, row trsm": {
+        "fabkit.origami.design_linalg.CHOLESKY": True,
+        "fabkit.origami.design_cholesky.RELAX": False,
+        "fabkit.origami.design_cholesky._BLOCK": 1 << 30,
+        "fabkit.studio.session.DRAG_REFACTOR": True,
+        "fabkit.studio.session.DRAG_PREDICT": False},
     "Cholesky, fresh factor per update (the default)": {
         "fabkit.origami.design_linalg.CHOLESKY": True,
         "fabkit.studio.session.DRAG_REFACTOR": True,

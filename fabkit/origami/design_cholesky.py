@@ -266,6 +266,9 @@ def _solve(sf: NDArray[np.int64], rp: NDArray[np.int64], ri: NDArray[np.int64],
 #: zeros under ``RELAX_ZEROS[k - 1]`` of its stored lower-trapezoid entries, or any
 #: width with zeros under ``RELAX_ZEROS[-1]``.
 RELAX_COLS = (4, 16, 48)
+#: Whether patterns amalgamate by default (False: the fundamental supernodes, the
+#: benchmark's reference in the same run).
+RELAX = True
 RELAX_ZEROS = (0.8, 0.1, 0.05)
 
 
@@ -344,12 +347,13 @@ class SupernodalPattern:
         diagonal included, in the elimination order (already permuted).
     kernels : the result of :func:`supernodal_kernels`.
     relax : postorder the elimination tree and amalgamate (:func:`_amalgamate`);
-        False: the fundamental supernodes in the given order.
+        False: the fundamental supernodes in the given order; None: :data:`RELAX`.
     """
 
     def __init__(self, indptr: NDArray[Any], indices: NDArray[Any],
-                 kernels: tuple[Any, Any, Any], relax: bool = True) -> None:
+                 kernels: tuple[Any, Any, Any], relax: bool | None = None) -> None:
         self.kernels = kernels
+        relax = RELAX if relax is None else relax
         ap = np.ascontiguousarray(indptr, dtype=np.int64)
         ai = np.ascontiguousarray(indices, dtype=np.int64)
         n = self.n = len(ap) - 1
