@@ -138,26 +138,37 @@ def test_labels_give_one_patch_each(lobes):
                                         rel=1e-9)
 
 
+#: the sphere band of issue #19: radius, width, tolerance (mm); level set 1.8 m long
+R_S, W_S, TAU_S = 1000.0, 300.0, 0.07
+SPAN_S = 1800.0 / (R_S * math.cos(W_S / R_S))
+#: the longest geodesic within ±τ of the level set d = w of a great circle
+ELL_S = 2 * R_S * math.acos(math.sin(W_S * (1 - TAU_S) / R_S) / math.sin(W_S * (1 + TAU_S) / R_S))
+
+
+def _sphere(u, v):
+    return np.stack([R_S * np.cos(v) * np.cos(u), R_S * np.cos(v) * np.sin(u),
+                     R_S * np.sin(v)], -1)
+
+
+def _second_curve(s):
+    src = _sphere(np.linspace(-SPAN_S / 2, SPAN_S / 2, 200), np.zeros(200))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        p = evolve(s, width=W_S, tolerance=TAU_S, source=src, sides="left", max_curves=2)
+    c = p.curves[1]
+    assert c.meta["n_pieces"] == math.ceil(c.length / ELL_S) == 2
+    assert len(c.breakpoints) == 1
+    return c
+
+
 def test_sphere_first_piece_from_the_end():
     """Issue #19: on a sphere of radius R a geodesic stays within ±τ of the level set
     d = w of a great circle over at most ℓ = 2R·acos(sin(w(1−τ)/R) / sin(w(1+τ)/R))
     (R = 1 m, w = 300 mm, τ = 0.07: ℓ = 1020 mm). The level set of 1.8 m needs
     ⌈1800 / ℓ⌉ = 2 pieces; a first piece in its middle leaves two ends: 3."""
-    R, w, tau = 1000.0, 300.0, 0.07
-    span = 1800.0 / (R * math.cos(w / R))
-
-    def fn(u, v):
-        return np.stack([R * np.cos(v) * np.cos(u), R * np.cos(v) * np.sin(u),
-                         R * np.sin(v)], -1)
-
-    s = grid(fn, (-span / 2, span / 2), (-0.2, 0.45), (49, 19), "mm", "sphere_band")
-    src = fn(np.linspace(-span / 2, span / 2, 200), np.zeros(200))
-    p = evolve(s, width=w, tolerance=tau, source=src, sides="left", max_curves=2)
-    ell = 2 * R * math.acos(math.sin(w * (1 - tau) / R) / math.sin(w * (1 + tau) / R))
-    c = p.curves[1]
+    s = grid(_sphere, (-SPAN_S / 2, SPAN_S / 2), (-0.2, 0.45), (49, 19), "mm", "sphere_band")
+    c = _second_curve(s)
     assert c.length == pytest.approx(1800.0, rel=0.02)
-    assert c.meta["n_pieces"] == math.ceil(c.length / ell) == 2
-    assert len(c.breakpoints) == 1
     assert c.meta["anchor"] in (0.0, pytest.approx(c.meta["anchors_tried"][2]))
 
 
@@ -169,25 +180,10 @@ def test_sphere_two_pieces_on_a_jittered_mesh(n: int, seed: int):
     (here up to 8 % of τ outside the band over half a segment); that must not make
     the three-piece middle start win (it did for n = 41, seed 2)."""
     from _meshes import jittered
-    R, w, tau = 1000.0, 300.0, 0.07
-    span = 1800.0 / (R * math.cos(w / R))
-
-    def fn(u, v):
-        U, V = 0.5 * span * u, -0.2 + 0.325 * (v + 1.0)
-        return np.stack([R * np.cos(V) * np.cos(U), R * np.cos(V) * np.sin(U),
-                         R * np.sin(V)], -1)
-
-    s = jittered(fn, n, seed, name="sphere_band")
-    t = np.linspace(-span / 2, span / 2, 200)
-    src = np.stack([R * np.cos(t), R * np.sin(t), np.zeros(200)], -1)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        p = evolve(s, width=w, tolerance=tau, source=src, sides="left", max_curves=2)
-    ell = 2 * R * math.acos(math.sin(w * (1 - tau) / R) / math.sin(w * (1 + tau) / R))
-    c = p.curves[1]
+    s = jittered(lambda u, v: _sphere(0.5 * SPAN_S * u, -0.2 + 0.325 * (v + 1.0)), n, seed,
+                 name="sphere_band")
+    c = _second_curve(s)
     assert c.length == pytest.approx(1800.0, rel=0.03)
-    assert c.meta["n_pieces"] == math.ceil(c.length / ell) == 2
-    assert len(c.breakpoints) == 1
 
 
 def test_boundary_polylines_of_a_straight_cut():
