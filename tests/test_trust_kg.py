@@ -228,3 +228,24 @@ def test_too_coarse_a_mesh_says_so():
     with pytest.warns(RuntimeWarning, match=r"too coarse .* turns 0\.2[5-9] rad") as rec:
         S.binormal(s, c, 2 * s.mean_edge_length)
     assert "edges of at most" in str(rec[0].message)
+
+
+@pytest.mark.parametrize("seed", [1, 5])
+def test_quartic_jets_give_way_where_the_mesh_is_too_coarse(seed):
+    """At 0.40-0.45 rad of normal turn per edge (jittered cylinder, n = 7) a vertex's
+    3-ring spans more than a radian and its quartic fit swings: degree-4 jets everywhere
+    put the worst ruling 1.4-1.7× |−τ_g²| off (and on the real halftunnel shell, at
+    0.48 rad, rulings crossed in the development: a strip no split could unfold). Such
+    vertices keep their degree-2 jet (``curvature.JET4_MAX_TURN``): measured 0.21 /
+    0.26 here, the panel still warns that the mesh is too coarse."""
+    from fabkit.geometry import curvature as C
+    fn, start, d, kscale = CASES["cylinder"]
+    s = jittered(fn, 7, seed=seed)
+    turn = C._edge_turn(s)
+    assert turn.max() > C.JET4_MAX_TURN
+    c = _across(s, start, d)
+    Ke = -_tau_exact("cylinder", np.asarray(c.points), np.asarray(c.tangents)) ** 2
+    with pytest.warns(RuntimeWarning, match="too coarse"):
+        K = S.binormal(s, c, 2 * s.mean_edge_length).gaussian_curvature()
+    scale = max(float(np.abs(Ke).max()), 0.02 * kscale)
+    assert np.abs(K - Ke).max() < 0.4 * scale

@@ -324,6 +324,17 @@ def _monomials(degree: int) -> list[tuple[int, int]]:
 #: 20, 0.6-3.8° with 28 or 36).
 JET4_MIN_POINTS = 20
 
+#: Turn of the normal across one edge at a vertex (mean incident edge length × its
+#: largest |κ| of the degree-2 jet, radians) above which the vertex's degree-4 jet is
+#: not used and its degree-2 normal stands in (:func:`jet_normals`): its 3-ring then
+#: spans more than ~1 rad of the surface and the quartic fit swings. Binormal panels
+#: to the boundary of jittered cylinders (seeds 1, 5, as given and refined twice),
+#: worst ruling off −τ_g², degree 4 / degree 2: 0.06-0.10 / 0.09-0.13 at 0.22 rad,
+#: 0.18-0.27 / 0.12-0.21 at 0.27-0.28, 0.28-0.78 / 0.07-0.19 at 0.33, 0.9-18 /
+#: 0.15-0.56 at 0.40-0.56 (the real halftunnel shell, 0.48 rad: rulings crossing in
+#: the development); paraboloids up to 0.23 rad: 0.01-0.19 / 0.08-0.53.
+JET4_MAX_TURN = 0.25
+
 
 def _jet_block(surface: Surface, idx: NDArray[np.int64], guess: NDArray[np.float64],
                rings: int, iterations: int, degree: int = 2,
@@ -919,7 +930,9 @@ def jet_normals(surface: Surface, degree: int = 4) -> NDArray[np.float64]:
     the normal must be right to a small fraction of its turn per edge, at the mesh
     boundary too. Degree 4 (3 rings, more at the boundary, see ``_jet_block``) has a
     normal error of order h⁴ where degree 2 leaves the cubic terms of the height
-    function. Cached on the (immutable) surface.
+    function. Where the mesh is too coarse for a quartic fit (the normal turns more
+    than :data:`JET4_MAX_TURN` across an edge at the vertex) the vertex keeps its
+    degree-2 normal. Cached on the (immutable) surface.
 
     Parameters
     ----------
@@ -948,12 +961,33 @@ def jet_normals(surface: Surface, degree: int = 4) -> NDArray[np.float64]:
                       iterations=1, degree=4, poly=poly)
         frame, coef = poly
         bad = ~np.all(np.isfinite(nrm), axis=1) | ~np.all(np.isfinite(coef), axis=1)
+        coarse = np.flatnonzero(_edge_turn(surface) > JET4_MAX_TURN)
+        if coarse.size:     # too coarse here for a quartic: the degree-2 jet's field
+            p2: list[NDArray[np.float64]] = []
+            nrm[coarse], _ = _jet(surface, coarse, guess[coarse], rings=2, iterations=1,
+                                  poly=p2)
+            frame[coarse] = p2[0]
+            coef[coarse] = 0.0
+            coef[coarse, :6] = p2[1]            # 1 x y x² xy y²: the first six of degree 4
         nrm[bad] = guess[bad]
         frame[bad] = np.stack((*_tangent_frame(guess[bad]), guess[bad]), axis=1)
         coef[bad] = 0.0                   # a plane through the vertex
         store[key] = _ro(nrm)
         store["_cache_jet_poly_4"] = (_ro(frame), _ro(coef))
     return store[key]  # type: ignore[no-any-return]
+
+
+def _edge_turn(surface: Surface) -> NDArray[np.float64]:
+    """(n,) turn of the normal across one edge at each vertex (radians): the mean
+    length of its edges times its largest |κ| (degree-2 jets); 0 where unknown."""
+    e = surface.edges_unique
+    ln = np.linalg.norm(surface.vertices[e[:, 0]] - surface.vertices[e[:, 1]], axis=1)
+    n = surface.n_vertices
+    cnt = np.bincount(e.ravel(), minlength=n)
+    h = np.bincount(e.ravel(), weights=np.repeat(ln, 2), minlength=n) / np.maximum(cnt, 1)
+    cv = curvature(surface, "jet")
+    k = np.maximum(np.abs(cv.k1), np.abs(cv.k2))
+    return np.where(np.isfinite(k), h * k, 0.0)
 
 
 def jet_normals_at(surface: Surface, faces: ArrayLike, barycentric: ArrayLike,
