@@ -10,7 +10,11 @@ For each case, in one run on this machine, the same curves go through
   conjugate rulings, joint trim, holes filled by interpolation and those panels given
   the free step (``gaps="fill"`` is that path unchanged);
 * **now** — the defaults: holes cut (``gaps="cut"``), rulings turned so the measured
-  det(c′, r, r′) vanishes (:func:`fabkit.strips.conjugate.discrete_developable`).
+  det(c′, r, r′) vanishes (:func:`fabkit.strips.conjugate.discrete_developable`);
+* **secant** — the defaults with ``placement="secant"``: each panel offset along its
+  normals by the midpoint of its signed distances to the surface, so that it cuts the
+  surface (:mod:`fabkit.strips.placement`); printed with its deviation, gap and overlap
+  as ratios to **now**.
 
 Printed per case: seconds per panel (and the ratios), and the figures of issue 19's
 goals: panel |K|max relative to the surface's |K|max (for the cylinder, whose K is 0,
@@ -216,12 +220,16 @@ def main() -> None:
                                  gaps="fill")
         runs["start"] = _run(s, cs, w, kscale, gaps="fill")
         runs["now"] = _run(s, cs, w, kscale, anchor=a.anchor)
+        runs["secant"] = _run(s, cs, w, kscale, anchor=a.anchor, placement="secant")
         for label, r in runs.items():
             print(f"  {label:6s} {r['s']:.3f} s/panel ({r['n']} panels, {r['n_filled']} on curves "
                   f"with deleted rulings); |K|max/scale {r['K']:.3g}; quad warp/w {r['warp']:.2g}; "
                   f"deviation/w {r['dev']:.4f}; gap/w {r['gap']:.4f}, overlap/w "
                   f"{r['ovl']:.4f}; uncovered {100 * r['unc']:.1f} % of the curves")
         _print_where(_where(runs["now"]["td"], s), s.units, a.where)
+        print(f"  secant/now: deviation {runs['secant']['dev'] / runs['now']['dev']:.2f}x, "
+              f"gap {runs['secant']['gap'] / max(runs['now']['gap'], 1e-300):.2f}x, overlap "
+              f"{runs['secant']['ovl'] / max(runs['now']['ovl'], 1e-300):.2f}x")
         ratios = ", ".join(f"{lab}/now {r['s'] / runs['now']['s']:.1f}x"
                            for lab, r in runs.items() if lab != "now")
         print(f"  time per panel: {ratios}")

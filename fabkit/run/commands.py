@@ -158,7 +158,8 @@ def _panels_job(args: argparse.Namespace) -> Any:
             sheet[key] = parse_length(getattr(args, key), f"--{key}", allow_zero=True)
     doc = {"name": _safe_name(Path(args.mesh).stem, "panels"), "kind": "panels",
            "units": args.units, "input": src, "pattern": pattern,
-           "panels": {"method": args.method, "material": args.material,
+           "panels": {"method": args.method, "placement": args.placement,
+                      "material": args.material,
                       "thickness": parse_length(args.thickness, "--thickness"),
                       "allow_inadmissible": args.allow_inadmissible},
            "sheet": sheet, "outputs": _outputs(args)}
@@ -425,6 +426,10 @@ def register(sub: Any, common: Callable[..., None]) -> None:
                         "required")
     p.add_argument("--method", choices=["binormal", "tangent-developable"], default="binormal",
                    help="panel surface (paper 1, §3) (default: %(default)s)")
+    p.add_argument("--placement", choices=["tangent", "secant"], default="tangent",
+                   help="tangent-developable panels: touching the surface along their "
+                        "curve, or offset to cut it (about half the deviation) "
+                        "(default: %(default)s)")
     p.add_argument("--pattern", choices=["evolution", "parallel-transport", "level-set",
                                          "segmented"],
                    default="evolution", help="geodesic pattern; segmented: patches cut along "

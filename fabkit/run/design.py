@@ -227,7 +227,9 @@ def _design_at(job: Job, model: Any, surface: Any, width: float,
                                f"more than {job.pattern.max_curves}; use a larger width")
     dropped: list[dict[str, Any]] = []
     with st("strips"):
-        raw = strips_from_pattern(surface, pat, width, method=job.panels.method)
+        kw = ({"placement": job.panels.placement}
+              if job.panels.method == "tangent-developable" else {})
+        raw = strips_from_pattern(surface, pat, width, method=job.panels.method, **kw)
         if job.panels.method == "binormal":
             # filler curves of the coverage continuation carry their own (narrower) width
             from fabkit.strips import binormal

@@ -123,10 +123,21 @@ class PatternSpec(_Strict):
 
 class PanelSpec(_Strict):
     method: Literal["binormal", "tangent-developable"] = "binormal"
+    #: tangent-developable panels touching the surface along their curve, or offset to
+    #: cut it (about half the deviation, fabkit.strips.placement)
+    placement: Literal["tangent", "secant"] = "tangent"
     material: str = "plywood"
     thickness: Length = 6.0
     width_from_material: bool = False
     allow_inadmissible: bool = False
+
+    @model_validator(mode="after")
+    def _placement_of_developables(self) -> PanelSpec:
+        if self.placement != "tangent" and self.method != "tangent-developable":
+            raise ValueError(f"panels.placement = {self.placement!r} applies to "
+                             "tangent-developable panels; set panels.method = "
+                             "'tangent-developable' or leave placement out")
+        return self
 
 
 class SheetSpec(_Strict):

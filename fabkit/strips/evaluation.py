@@ -30,19 +30,22 @@ __all__ = ["PanelEvaluation", "SeamEvaluation", "StripsEvaluation", "evaluate"]
 
 def _deviation(surface: Surface, strip: Strip) -> tuple[float, float, float, float]:
     """Max and mean distance from the surface of panel points over it (rulings sampled
-    across), and the overhang beyond its boundary: the largest distance of a point
-    there and the fraction of points that are (see :func:`_distances`)."""
-    d, over = _distances(surface, strip)
+    across), and the overhang beyond its boundary: how far a point there reaches past
+    it sideways (the distance to the closest boundary point, its component along the
+    surface normal left out: a panel that cuts or floats above Φ at the boundary is
+    not hanging over it) and the fraction of points that are (see :func:`_distances`)."""
+    d, over, side = _distances(surface, strip)
     inner = d[~over]
     dmax, dmean = (float(inner.max()), float(inner.mean())) if inner.size else (0.0, 0.0)
-    return dmax, dmean, (float(d[over].max()) if over.any() else 0.0), float(over.mean())
+    return dmax, dmean, (float(side[over].max()) if over.any() else 0.0), float(over.mean())
 
 
 def _distances(surface: Surface, strip: Strip) -> tuple[NDArray[np.float64],
-                                                         NDArray[np.bool_]]:
-    """Distance of panel sample points from Φ, and whether each one overhangs Φ's
+                                                         NDArray[np.bool_],
+                                                         NDArray[np.float64]]:
+    """Distance of panel sample points from Φ, whether each one overhangs Φ's
     boundary (its closest point is on a boundary edge and it lies off to the side,
-    not above or below the surface)."""
+    not above or below the surface), and that sideways part of its distance."""
     f = ACROSS[None, :, None]
     pts = (strip.left[:, None, :] * (1 - f) + strip.right[:, None, :] * f).reshape(-1, 3)
     loc = surface.locate(pts)
@@ -60,7 +63,7 @@ def _distances(surface: Surface, strip: Strip) -> tuple[NDArray[np.float64],
         on_edge |= (w[:, k] <= tiny) & fb[:, a] & fb[:, b]
         on_edge |= (w[:, k] >= 1 - tiny) & fb[:, k]  # at a boundary vertex
     over = on_edge & (side > 1e-6 * float(surface.diagonal))
-    return d, over
+    return d, over, side
 
 
 @dataclass(frozen=True)

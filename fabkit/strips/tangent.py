@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -24,6 +25,7 @@ from fabkit.strips.conjugate import (
     discrete_developable,
     smooth_conjugate,
 )
+from fabkit.strips.placement import PLACEMENTS, offset_vectors, secant_offset
 from fabkit.strips.polyline import _fill, _line_polyline, _param, _point_polyline, _side_of
 from fabkit.strips.sampling import MAX_AUTO_RULINGS, _curves_of, _pieces, resample_for_panels
 from fabkit.strips.strip import (
@@ -82,7 +84,8 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
                         optimize: bool | str = True, weights: dict[str, float] | None = None,
                         max_nfev: int = 50, spacing: float | str | None = "auto",
                         split_at_breakpoints: bool = True, gaps: str = "cut",
-                        anchor: float | None = None) -> list[Strip]:
+                        anchor: float | None = None, placement: str = "tangent",
+                        ) -> list[Strip]:
     """Developable panels circumscribed to Φ along the even geodesics (paper 1, §3.1).
 
     The four steps of the paper, for each geodesic ``s_i`` with even ``i``:
@@ -181,6 +184,13 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
         With ``conjugate="smooth"``: hold the panel's centre line to Φ over this many
         kernel widths (:func:`smooth_conjugate`); default None, the zero-mean integral
         of the polyline's slope, which drifts off Φ by centimetres on long curves.
+    placement : {"tangent", "secant"}
+        ``"tangent"`` (default): the panel touches Φ along its curve (the paper's Ψ_i);
+        ``"secant"``: each panel is offset along its own normals by the midpoint of its
+        signed distances to Φ (before step 4's joint trim, which then trims the offset
+        rulings), so it cuts Φ and its largest deviation is about halved; an offset
+        developable is developable (:mod:`fabkit.strips.placement`). ``meta["placement"]``
+        holds the offset (model units, along the panel normal).
 
     Returns
     -------
@@ -235,6 +245,9 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
         anchor = check_positive(anchor, "anchor")
     if gaps not in GAPS:
         raise InvalidInput(f"gaps must be one of {', '.join(GAPS)}, got {gaps!r}")
+    if placement not in PLACEMENTS:
+        raise InvalidInput(f"placement must be one of {', '.join(PLACEMENTS)}, got "
+                           f"{placement!r}")
     # |K| scale of the cut (UNRESOLVED_K): the surface's |K|max, for a (nearly)
     # developable Φ 1 % of its largest κ² (1/R² for a cylinder of radius R)
     cv = surface.curvature(estimator="jet")
@@ -262,12 +275,47 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
             kind="curves")
     if gaps == "cut":
         _warn_uncovered(cs, out, thr, surface.units)
+    secant = placement == "secant"
     if mode == "trim":
+        offsets = [0.0] * len(out)
+        if secant:                  # offset the rulings first: the joint trim trims those
+            for j, (st, pl) in enumerate(zip(out, plans)):
+                offsets[j] = secant_offset(surface, st, pl.normals)
+                c = pl.center + offset_vectors(pl.center, pl.rulings, pl.normals, offsets[j])
+                r = pl.rulings
+                if not st.meta["free_step"]:   # developable as measured on the new centre
+                    r = discrete_developable(c, r, pl.normals)[0]
+                plans[j] = replace(pl, center=c, rulings=r)
         trims, report = optimise_trims(plans, wts, nfev)
         out = [_retrimmed(surface, st, pl, v, report) for st, pl, v in zip(out, plans, trims)]
+        for st, d in zip(out, offsets):
+            st.meta["placement"] = {"kind": placement, "offset": d}
+    else:
+        out = [_offset(surface, st) if secant else st for st in out]
+        for st in out:
+            st.meta.setdefault("placement", {"kind": placement, "offset": 0.0})
     for st in out:
         st.meta.pop("_has", None)
         st.meta.pop("_nb", None)
+    return out
+
+
+def _offset(surface: Surface, st: Strip) -> Strip:
+    """The panel moved along its own normals by :func:`secant_offset` (re-measured)."""
+    d = secant_offset(surface, st, st.normals)
+    c = st.center + offset_vectors(st.center, st.rulings, st.normals, d)
+    vl, vr = _dot(st.left - st.center, st.rulings), _dot(st.right - st.center, st.rulings)
+    r = st.rulings
+    if not st.meta.get("free_step"):           # developable as measured on the new centre
+        r = discrete_developable(c, r, st.normals)[0]
+    meta = {**st.meta, "placement": {"kind": "secant", "offset": d}}
+    out = Strip(c, c + vl[:, None] * r, c + vr[:, None] * r, st.normals, id=st.id,
+                method=st.method, surface=surface, curve=st.curve, meta=meta)
+    _diagnose(out, surface)
+    if "developability" in meta:
+        Ka = np.abs(out.gaussian_extreme())
+        meta["developability"] = {**meta["developability"], "after": {
+            "abs_gaussian_max": float(Ka.max()), "abs_gaussian_mean": float(Ka.mean())}}
     return out
 
 

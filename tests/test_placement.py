@@ -1,0 +1,161 @@
+"""Secant placement of developable panels (issue 19: deviation from the surface).
+
+Oracle: on a sphere of radius R every pair of orthogonal directions is conjugate, so the
+tangent developable along a great circle is the circumscribed cylinder of radius R about
+the circle's axis; its ruling at distance v from the circle lies √(R² + v²) − R ≈ v²/2R
+off the sphere. Offset inwards by half of that (``placement="secant"``) it cuts the
+sphere, and the largest deviation halves. Meshes are Delaunay triangulations of seeded
+random points on the exact surface (``tests/_meshes.py``)."""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from _meshes import jittered, paraboloid, sphere
+
+from fabkit import patterns
+from fabkit import strips as S
+from fabkit.errors import InvalidInput
+from fabkit.strips.placement import offset_vectors
+
+R = 1000.0
+
+
+@pytest.fixture(scope="module")
+def cap():
+    return jittered(sphere(R, 0.9), 33, seed=3)
+
+
+def _great_circle(s):
+    """The geodesic through the pole along x, both ways to the boundary."""
+    from fabkit.patterns import join_rays
+    loc = s.locate(np.array([[0.0, 0.0, R]]))
+    p = np.asarray(loc.points)
+    d = np.array([[1.0, 0.0, 0.0]])
+    fw = s.trace_geodesics(p, d, np.array([5000.0]))[0]
+    bw = s.trace_geodesics(p, -d, np.array([5000.0]))[0]
+    return join_rays(s, bw, fw)
+
+
+@pytest.mark.parametrize("optimize", [True, False])
+def test_secant_panel_on_a_sphere_halves_the_circumscribed_cylinders_deviation(cap, optimize):
+    c = _great_circle(cap)
+    w = 300.0
+    v = w / 2
+    dev = math.sqrt(R * R + v * v) - R              # 11.2 mm at the trims, closed form
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        tan = S.tangent_developable(cap, [c], width=w, optimize=optimize)
+        sec = S.tangent_developable(cap, [c], width=w, optimize=optimize, placement="secant")
+    assert [t.meta["placement"]["kind"] for t in tan] == ["tangent"] * len(tan)
+    assert all(t.meta["placement"]["offset"] == 0.0 for t in tan)
+    dt = max(t.meta["deviation_max"] for t in tan)
+    ds = max(t.meta["deviation_max"] for t in sec)
+    assert dt == pytest.approx(dev, rel=0.1)
+    assert ds == pytest.approx(dev / 2, rel=0.15)
+    for t in sec:
+        d = t.meta["placement"]["offset"]
+        assert abs(d) == pytest.approx(dev / 2, rel=0.15)
+        # inwards: the centre line moved to radius R − dev/2
+        r = np.linalg.norm(t.center, axis=1)
+        assert np.median(r) == pytest.approx(R - dev / 2, abs=0.15 * dev)
+        # still developable as measured, and the same width
+        assert np.abs(t.gaussian_curvature()).max() <= 1e-6 / R ** 2
+        assert np.median(t.widths) == pytest.approx(w, rel=0.02)
+
+
+def test_secant_panels_of_a_pattern_on_a_jittered_paraboloid():
+    """A parallel-transport pattern on z = a x² + b y²: every secant panel's largest
+    deviation is at most 0.6 of its tangent twin's (0.5 in the limit; measured
+    0.51-0.52 here), |K| stays below 1e-6 of the surface's |K|max (the issue's goal),
+    seams stay within 1 % of the width."""
+    a, b = 2.5e-4, 1.0e-4
+    s = jittered(paraboloid(2000.0, a, b), 25, seed=5)
+    cs = patterns.parallel_transport(s, width=200.0).curves
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        tan = S.tangent_developable(s, cs, width=200.0)
+        sec = S.tangent_developable(s, cs, width=200.0, placement="secant")
+    assert [t.id for t in tan] == [t.id for t in sec]
+    for t, u in zip(tan, sec):
+        assert u.meta["deviation_max"] <= 0.6 * t.meta["deviation_max"]
+    ev = S.evaluate(sec, s)
+    kmax = 4 * a * b
+    assert ev.abs_gaussian_max <= 1e-6 * kmax
+    wd = float(np.median(np.concatenate([t.widths for t in sec])))
+    assert ev.max_gap <= 0.01 * wd and ev.max_overlap <= 0.01 * wd
+
+
+def test_face_offset_keeps_each_quad_in_its_offset_plane():
+    """The offset of a strip of planar quads: both moved rulings of a quad lie in the
+    plane of that quad moved by the distance (a cone's quads, exactly planar)."""
+    t = np.linspace(0.0, 1.2, 9)
+    apex = np.array([0.0, 0.0, 3.0])
+    base = np.stack([np.cos(t), np.sin(t), 0 * t], 1) * 2.0
+    center = base + 0.3 * (apex - base)
+    rul = (apex - base) / np.linalg.norm(apex - base, axis=1)[:, None]
+    like = np.stack([np.cos(t), np.sin(t), np.full_like(t, 0.5)], 1)
+    d = 0.05
+    w = offset_vectors(center, rul, like, d)
+    for i in range(len(t) - 1):
+        n = np.cross(center[i + 1] - center[i], rul[i])
+        n /= np.linalg.norm(n)
+        n = n if n @ like[i] > 0 else -n
+        for j in (i, i + 1):
+            for v in (-0.5, 0.0, 0.7):        # anywhere on the moved ruling
+                q = center[j] + w[j] + v * rul[j]
+                assert (q - center[i]) @ n == pytest.approx(d, abs=1e-9)
+
+
+def test_bad_placement(cap):
+    c = _great_circle(cap)
+    with pytest.raises(InvalidInput, match="placement must be one of tangent, secant"):
+        S.tangent_developable(cap, [c], width=300.0, placement="inside")
+
+
+HYPAR = Path(__file__).parent / "data" / "meshes" / "hypar.obj"   # a Rhino export, metres
+
+
+def test_secant_placement_through_the_cli_on_the_rhino_hypar(run, tmp_path):
+    """``fabkit panels --placement secant`` on a real coarse export: the report's largest
+    deviation is at most 0.6 of the tangent run's (measured 18.1 / 35.8 mm), the panels
+    stay developable, end at the boundary (overhang sideways ≤ 1 mm) and are cut; the
+    DXF sheets read back with ezdxf."""
+    import ezdxf
+
+    reps = {}
+    for pl in ("tangent", "secant"):
+        r = run(["panels", str(HYPAR), "--units", "m", "--width", "500mm", "--thickness",
+                 "4mm", "--method", "tangent-developable", "--placement", pl, "--formats", "dxf",
+                 "--out", f"out_{pl}"], tmp_path)
+        assert r.returncode == 0, r.stderr
+        reps[pl] = json.loads((tmp_path / f"out_{pl}" / "report.json").read_text())
+    t, s = (reps[k]["evaluation"] for k in ("tangent", "secant"))
+    assert reps["secant"]["summary"]["panel_placement"] == "secant"
+    assert reps["tangent"]["summary"]["panel_placement"] == "tangent"
+    assert s["deviation_max"] <= 0.6 * t["deviation_max"]
+    assert s["abs_gaussian_max"] <= 1e-6 * 0.0576e-6          # the hypar's |K|max, 1/mm²
+    assert s["overhang_max"] <= 1.0
+    wd = 2 * 500.0
+    assert s["max_gap"] <= 0.01 * wd and s["max_overlap"] <= 0.01 * wd
+    dxfs = sorted((tmp_path / "out_secant" / "sheets").glob("*.dxf"))
+    assert len(dxfs) == reps["secant"]["summary"]["sheets"]
+    n = sum(len(ezdxf.readfile(f).modelspace().query('LWPOLYLINE[layer=="CUT"]'))
+            for f in dxfs)
+    assert n >= reps["secant"]["summary"]["flat_parts"]
+
+
+def test_secant_placement_of_binormal_panels_is_refused(run, tmp_path):
+    r = run(["panels", str(HYPAR), "--units", "m", "--width", "500mm", "--placement",
+             "secant", "--out", "o"], tmp_path)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ")
+    assert "placement" in lines[0] and "tangent-developable" in lines[0]
+    assert "Traceback" not in r.stderr
+    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
