@@ -123,14 +123,19 @@ def _where(td, s):
     centre line from Φ (the sag of the mesh's facets under the smoothed curve, e²κ/8 for
     edges e, and the drift of :func:`fabkit.strips.conjugate.smooth_conjugate`);
     ``w1`` = the width at which the panel would meet 1 % if the
-    deviation stays that minimum (dev/w ∝ w).
+    deviation stays that minimum (dev/w ∝ w); ``any`` = a lower bound for *any*
+    developable panel with rulings this long, relative to ``w``: a straight segment of
+    length L within δ of Φ, where every normal curvature is at least κ_min
+    (min(|κ1|, |κ2|) where K > 0, else 0, least over the ruling's sample points),
+    needs δ ≥ κ_min·L²/16 (half the sagitta of the normal section) — the largest over
+    the panel's rulings.
     """
     cv = s.curvature(estimator="jet")
     rows = []
     for t in td:
         p, A, B = np.asarray(t.center), np.asarray(t.left), np.asarray(t.right)
         k = len(p)
-        d, over = _distances(s, t)
+        d, over, _ = _distances(s, t)
         d = np.where(over, 0.0, d).reshape(k, len(ACROSS))
         pts = A[:, None] * (1 - ACROSS[None, :, None]) + B[:, None] * ACROSS[None, :, None]
         v = np.linalg.norm(pts - p[:, None], axis=2)
@@ -150,17 +155,22 @@ def _where(td, s):
             or (j >= k - 2 and cut.get("index", 0) < cut.get("pieces", 1) - 1)
             or (j < 2 and cut["spans"][cut["index"]][0] > 1e-9)
             or (j >= k - 2 and cut["spans"][cut["index"]][1] < cut["curve_length"] - 1e-9))
+        lp = s.locate(pts.reshape(-1, 3))
+        ca = cv.at(lp.faces, lp.barycentric)
+        kmin = np.where(np.asarray(ca.k1) * np.asarray(ca.k2) > 0,
+                        np.minimum(np.abs(ca.k1), np.abs(ca.k2)), 0.0).reshape(k, len(ACROSS))
+        lower = float((np.nan_to_num(kmin).min(1) * (vl + vr) ** 2 / 16).max())
         big = bound > 0.1 * dev  # rulings whose bound is not lost in the faceting
         ratio = float(np.median(d.max(1)[big] / bound[big])) if big.any() else float("nan")
         rows.append({"id": t.id, "curve": t.meta.get("curve_index"), "k": k, "w": wk,
                      "wmax": float((vl + vr).max()), "dev": dev, "dev_w": dev / wk,
                      "f": float(v[j, q] / max(side[j, q], 1e-300)), "hole": bool(hole),
                      "ratio": ratio, "centre": float(np.asarray(lc.distance).max()),
-                     "w1": wk * 0.01 / max(dev / wk, 1e-300)})
+                     "w1": wk * 0.01 / max(dev / wk, 1e-300), "any": lower / wk})
     return rows
 
 
-def _print_where(rows, units, full):
+def _print_where(rows, units, full, label="where"):
     if full:
         for r in rows:
             print(f"    {r['id']:>4s} c{r['curve']}: {r['k']} rulings, w {r['w']:.3g} (max "
@@ -171,13 +181,15 @@ def _print_where(rows, units, full):
     worst = max(rows, key=lambda r: r["dev_w"])
     at_end = sum(r["f"] > 0.9 for r in rows)
     ratios = np.array([r["ratio"] for r in rows if np.isfinite(r["ratio"])] or [np.nan])
-    print(f"  where: max dev/own w {100 * worst['dev_w']:.2f} % ({worst['id']}, w "
+    print(f"  {label}: max dev/own w {100 * worst['dev_w']:.2f} % ({worst['id']}, w "
           f"{worst['w']:.3g}, max {worst['wmax']:.3g} {units}); the max at the trim (f > 0.9) "
           f"on {at_end}/{len(rows)} panels, next to a hole on "
           f"{sum(r['hole'] for r in rows)}; dev/(κ_n v²/2) median "
           f"{np.median(ratios):.2f} (panels {ratios.min():.2f}–{ratios.max():.2f}); centre "
           f"off Φ ≤ {max(r['centre'] for r in rows):.2g} {units}; 1 % of own w needs w ≤ "
-          f"{min(r['w1'] for r in rows):.3g} {units} (worst panel)")
+          f"{min(r['w1'] for r in rows):.3g} {units} (worst panel); any developable with "
+          f"these rulings ≥ {100 * max(r['any'] for r in rows):.2f} % of own w "
+          f"({max(rows, key=lambda r: r['any'])['id']}: κ_min·L²/16)")
 
 
 def _run(s, cs, w, kscale, **kw):
@@ -227,6 +239,7 @@ def main() -> None:
                   f"deviation/w {r['dev']:.4f}; gap/w {r['gap']:.4f}, overlap/w "
                   f"{r['ovl']:.4f}; uncovered {100 * r['unc']:.1f} % of the curves")
         _print_where(_where(runs["now"]["td"], s), s.units, a.where)
+        _print_where(_where(runs["secant"]["td"], s), s.units, a.where, "where (secant)")
         print(f"  secant/now: deviation {runs['secant']['dev'] / runs['now']['dev']:.2f}x, "
               f"gap {runs['secant']['gap'] / max(runs['now']['gap'], 1e-300):.2f}x, overlap "
               f"{runs['secant']['ovl'] / max(runs['now']['ovl'], 1e-300):.2f}x")
