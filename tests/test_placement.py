@@ -130,7 +130,7 @@ def test_secant_placement_through_the_cli_on_the_rhino_hypar(run, tmp_path):
 
     reps = {}
     for pl in ("tangent", "secant"):
-        r = run(["panels", str(HYPAR), "--units", "m", "--width", "500mm", "--thickness",
+        r = run(["panels", str(HYPAR), "--units", "m", "--width", "1m", "--thickness",
                  "4mm", "--method", "tangent-developable", "--placement", pl, "--formats", "dxf",
                  "--out", f"out_{pl}"], tmp_path)
         assert r.returncode == 0, r.stderr
@@ -141,7 +141,7 @@ def test_secant_placement_through_the_cli_on_the_rhino_hypar(run, tmp_path):
     assert s["deviation_max"] <= 0.6 * t["deviation_max"]
     assert s["abs_gaussian_max"] <= 1e-6 * 0.0576e-6          # the hypar's |K|max, 1/mm²
     assert s["overhang_max"] <= 1.0
-    wd = 2 * 500.0
+    wd = 1000.0
     assert s["max_gap"] <= 0.01 * wd and s["max_overlap"] <= 0.01 * wd
     dxfs = sorted((tmp_path / "out_secant" / "sheets").glob("*.dxf"))
     assert len(dxfs) == reps["secant"]["summary"]["sheets"]
@@ -159,3 +159,24 @@ def test_secant_placement_of_binormal_panels_is_refused(run, tmp_path):
     assert "placement" in lines[0] and "tangent-developable" in lines[0]
     assert "Traceback" not in r.stderr
     assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
+
+
+def test_tangent_developable_panels_come_out_as_wide_as_asked(run, tmp_path):
+    """A tangent-developable panel spans two curve spacings (it lies on every other curve
+    and reaches to the curves beside it, paper 1 Fig. 10), so ``--width`` is met by
+    curves laid half of it apart: on the Rhino hypar at 1 m the panels' median width is
+    1 m (with the curves 1 m apart they were 2 m wide and the run failed, no piece fitting
+    the 2440 × 1220 sheet; on libigl's roof at 2.5 m 13 of 17 panels did not fit a
+    12 m × 3 m plate: 4.7 % covered)."""
+    r = run(["panels", str(HYPAR), "--units", "m", "--width", "1m", "--thickness", "4mm",
+             "--method", "tangent-developable", "--formats", "dxf", "--out", "o"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    rep = json.loads((tmp_path / "o" / "report.json").read_text())
+    assert rep["pattern_metrics"]
+    assert any("curves are 500 mm apart for panels 1000 mm wide" in n for n in rep["notes"])
+    whole = [p for p in rep["panels"] if p["clipped_rulings"] < p["rulings"]]
+    assert whole                                   # not every ruling cut at the boundary
+    widths = np.array([p["width"] for p in rep["panels"]])
+    assert 0.8 * 1000.0 <= np.median(widths) <= 1.2 * 1000.0
+    assert not rep["dropped"]
+    assert rep["coverage"]["panel_coverage"] >= 0.85

@@ -177,9 +177,17 @@ def _design_at(job: Job, model: Any, surface: Any, width: float,
     scale = mm_per(job.units)
     notes: list[str] = []
     unrefined = surface
-    _check_curve_estimate(surface, width, job.pattern.max_curves)
+    # A tangent-developable panel lies on every other curve and reaches to the curves
+    # on either side (paper 1, Fig. 10): it spans two curve spacings, so for panels of
+    # the width asked the curves are laid half of it apart.
+    tdev = job.panels.method == "tangent-developable"
+    spacing = width / 2 if tdev else width
+    if tdev:
+        notes.append(f"tangent-developable panels span two curve spacings: the curves are "
+                     f"{spacing:.4g} mm apart for panels {width:.4g} mm wide")
+    _check_curve_estimate(surface, spacing, job.pattern.max_curves)
     with st("refine"):
-        surface, refinement = refine_for_width(surface, width,
+        surface, refinement = refine_for_width(surface, spacing,
                                                max_faces=_limits.limits.max_faces)
     tau = job.pattern.tolerance
     segmented: list[Any] = []  # the Segmentation of method "segmented"
@@ -188,15 +196,15 @@ def _design_at(job: Job, model: Any, surface: Any, width: float,
         src = None
         if job.pattern.source:
             role = "locus" if job.pattern.method == "parallel-transport" else "evolution"
-            src = source_curve(surface, job.pattern.source, width=width, tolerance=tau,
+            src = source_curve(surface, job.pattern.source, width=spacing, tolerance=tau,
                                scale=scale, base=Path(job.base_dir), role=role)
         if job.pattern.method == "evolution":
-            return evolve_covering(surface, width, tolerance=tau, source=src,
+            return evolve_covering(surface, spacing, tolerance=tau, source=src,
                                    target=job.pattern.coverage,
                                    max_curves=job.pattern.max_curves)
         if job.pattern.method == "segmented":
             from fabkit.patterns.segmentation import segment
-            seg = _solve(lambda: segment(surface, width=width, tolerance=tau, source=src),
+            seg = _solve(lambda: segment(surface, width=spacing, tolerance=tau, source=src),
                          surface)
             segmented.append(seg)
             return seg.as_pattern(surface)
@@ -204,9 +212,9 @@ def _design_at(job: Job, model: Any, surface: Any, width: float,
             locus = src if src is not None else patterns.default_source(surface,
                                                                          direction="shortest")
             return _solve(lambda: patterns.parallel_transport(surface, curve=locus,
-                                                              width=width), surface)
+                                                              width=spacing), surface)
         from fabkit.patterns.levelset import level_set
-        return _solve(lambda: level_set(surface, width=width, tolerance=tau), surface)
+        return _solve(lambda: level_set(surface, width=spacing, tolerance=tau), surface)
 
     with st("pattern"):
         try:
