@@ -194,3 +194,33 @@ def test_source_longest_boundary(tmp_path, capsys):
                  "--source", "boundary:4", "--out", str(tmp_path / "p"), "--quiet"])
     err = capsys.readouterr().err
     assert code == 2 and "1 boundary loop" in err and not (tmp_path / "p").exists()
+
+
+def test_tangent_developables_on_a_negatively_curved_real_shell(tmp_path, capsys):
+    """`--method tangent-developable` on the minimal-surface part (negative K, an
+    evolution whose level sets split into several curves per row): each panel is
+    trimmed at the curves of the rows beside it (not at the curves next in the list,
+    which lay on one side: 64 mm gaps, 38 mm overlaps at 200 mm before; measured now
+    5 mm / 0 mm), panels of the width asked, cut files that read back."""
+    import ezdxf
+
+    job = _job(tmp_path, "minimal_surface_part.obj", "m", "200mm", "2mm", "plywood")
+    job.write_text(job.read_text().replace('material = "plywood"',
+                                           'material = "plywood"\nmethod = "tangent-developable"'))
+    (tmp_path / "out").mkdir()
+    code = main(["run", str(job), "--out", str(tmp_path / "out"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 0, err
+    assert "same side" not in err
+    rep = json.loads((tmp_path / "out" / "minimal_surface_part" / "report.json").read_text())
+    assert rep["summary"]["panel_method"] == "tangent-developable"
+    ev = rep["evaluation"]
+    assert ev["max_gap"] <= 0.1 * 200.0 and ev["max_overlap"] <= 0.1 * 200.0
+    assert ev["abs_gaussian_max"] <= 1e-6 * 1e-3         # developable (|K| in 1/mm²)
+    widths = np.array([p["width"] for p in rep["panels"]])
+    assert 0.7 * 200.0 <= np.median(widths) <= 1.3 * 200.0
+    assert rep["coverage"]["panel_coverage"] >= 0.75
+    dxfs = sorted((tmp_path / "out" / "minimal_surface_part" / "sheets").glob("*.dxf"))
+    assert dxfs
+    assert sum(len(ezdxf.readfile(f).modelspace().query('LWPOLYLINE[layer=="CUT"]'))
+               for f in dxfs) >= rep["summary"]["flat_parts"]

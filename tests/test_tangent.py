@@ -239,3 +239,54 @@ def test_a_seam_curve_that_ends_early_does_not_stretch_the_panel(jcyl):
     assert np.allclose(up[inside], np.interp(phi[inside], phi1, z1), atol=1.5)
     # beyond c1's end (φ > 0.1, a ruling spacing past it): the limit
     assert np.allclose(up[phi > 0.1], CLIP_UNREACHED * float(np.median(z1)), atol=1.5)
+
+
+# ------------------------------------------------------------------- rows of curves
+def _arc(surface, z, half=0.7, n=81):
+    """The horizontal arc at height ``z`` on the cylinder (its conjugate direction is
+    the generator, so a panel on it is a piece of the cylinder)."""
+    a = np.linspace(-half, half, n)
+    p = np.stack([R * np.cos(a), R * np.sin(a), np.full(n, z)], 1)
+    T = np.stack([-np.sin(a), np.cos(a), 0 * a], 1)
+    N = np.stack([np.cos(a), np.sin(a), 0 * a], 1)
+    return _on(surface, p, T, N)
+
+
+def test_rows_say_which_curves_are_neighbours(jcyl):
+    """Arcs at z = −2h … 2h given out of order with ``rows`` in order across: the panels
+    lie on the arcs of even rows (z = −2h, 0, 2h) and each reaches the arcs of the rows
+    beside it, so the middle one spans z ∈ [−h, h] and it shares a seam with each of
+    the others (evaluate pairs them by their seam curves)."""
+    h = 80.0
+    zs = [0.0, -h, h, -2 * h, 2 * h]
+    cs = [_arc(jcyl, z) for z in zs]
+    rows = [[3], [1], [0], [2], [4]]
+    td = S.tangent_developable(jcyl, cs, width=2 * h, rows=rows)
+    assert [t.meta["curve_index"] for t in td] == [3, 0, 4]
+    assert [t.meta["row"] for t in td] == [0, 2, 4]
+    mid = td[1]
+    assert {mid.meta["neighbours"]["left"], mid.meta["neighbours"]["right"]} == {1, 2}
+    z = np.concatenate([mid.left[:, 2], mid.right[:, 2]])
+    assert np.abs(np.abs(z) - h).max() < 0.02 * h
+    ev = S.evaluate(td, jcyl)
+    assert sorted((se.a, se.b) for se in ev.seams) == [("S0", "S1"), ("S1", "S2")]
+    assert ev.max_gap < 0.01 * 2 * h and ev.max_overlap < 0.01 * 2 * h
+
+
+def test_a_row_of_several_curves_takes_the_nearest_alongside(jcyl):
+    """A row with two arcs on the same side (a level set in two components): each side of
+    the panel is trimmed at the nearer one that runs alongside it."""
+    h = 80.0
+    cs = [_arc(jcyl, 0.0), _arc(jcyl, h), _arc(jcyl, 3 * h), _arc(jcyl, 200.0, half=0.05)]
+    td = S.tangent_developable(jcyl, cs, width=2 * h, rows=[[0], [2, 3, 1]])
+    (t,) = td
+    side = {t.meta["neighbours"]["left"], t.meta["neighbours"]["right"]} - {None}
+    assert side == {1}
+    assert np.abs(np.maximum(t.left[:, 2], t.right[:, 2]) - h).max() < 0.02 * h
+
+
+@pytest.mark.parametrize("rows", [[[0], [1]], [[0, 1], [1, 2]], [["a"], [1, 2]], 5])
+def test_bad_rows(jcyl, rows):
+    cs = [_arc(jcyl, z) for z in (0.0, 80.0, 160.0)]
+    with pytest.raises(InvalidInput, match="rows must"):
+        S.tangent_developable(jcyl, cs, width=160.0, rows=rows)

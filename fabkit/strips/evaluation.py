@@ -692,7 +692,13 @@ def _neighbour_pairs(ss: list[Strip]) -> list[tuple[Strip, Strip]]:
     """Pairs of panels across a seam: by ``meta["curve_index"]`` when every panel has one
     (binormal panels on neighbouring curves, tangent developables two curves apart;
     pieces of broken curves pair with every piece of the neighbour curve), else
-    consecutive panels of the list."""
+    consecutive panels of the list. Tangent developables laid by rows
+    (``meta["row"]``, :func:`fabkit.strips.tangent_developable` with ``rows``) pair
+    where one's seam curve (``meta["neighbours"]``) is the other's."""
+    if all("row" in s.meta and isinstance(s.meta.get("neighbours"), dict) for s in ss):
+        seams = [{s.meta["neighbours"].get(k) for k in ("left", "right")} - {None} for s in ss]
+        return [(a, b) for ia, a in enumerate(ss) for ib, b in enumerate(ss)
+                if ib > ia and a.meta["row"] != b.meta["row"] and seams[ia] & seams[ib]]
     idx = [s.meta.get("curve_index") for s in ss]
     if not all(isinstance(i, int | np.integer) for i in idx) or len(set(idx)) < 2:
         return list(itertools.pairwise(ss))

@@ -140,4 +140,8 @@ def strips_from_pattern(surface: Surface, curves: Any, width: float | None = Non
                 st.meta.update(curve_index=i, piece=j)
                 out.append(st)
         return out
+    rows = getattr(curves, "params", {}).get("rows") if hasattr(curves, "params") else None
+    if rows is not None and "rows" not in kw and (
+            any(len(r) != 1 for r in rows) or [r[0] for r in rows] != list(range(len(cs)))):
+        kw["rows"] = rows          # a row of several curves: neighbours by row, not index
     return tangent_developable(surface, cs, width, **kw)

@@ -89,11 +89,21 @@ def _side_of(p: NDArray[np.float64], B: NDArray[np.float64], P: NDArray[np.float
     over those whose closest point is not an end of the curve (beyond its ends a
     neighbour of another length swings to either side); all points if fewer than three
     are inside."""
+    sign, h, _ = _alongside(p, B, P)
+    return sign, h
+
+
+def _alongside(p: NDArray[np.float64], B: NDArray[np.float64], P: NDArray[np.float64],
+               ) -> tuple[float, float, bool]:
+    """:func:`_side_of`, and whether the polyline runs alongside the curve (at least
+    three of its points have their closest point inside the curve, not at an end)."""
     q, _, inside = _point_polyline(P, p)
     _, j = cKDTree(p).query(q)  # B at the curve's sample nearest the foot
     off = _dot(P - q, B[j])
-    use = inside if int(inside.sum()) >= 3 else np.ones(len(P), bool)
-    return (1.0 if float(np.median(off[use])) >= 0 else -1.0), float(np.median(np.abs(off[use])))
+    along = int(inside.sum()) >= 3
+    use = inside if along else np.ones(len(P), bool)
+    return ((1.0 if float(np.median(off[use])) >= 0 else -1.0),
+            float(np.median(np.abs(off[use]))), along)
 
 
 def _fill(s: NDArray[np.float64], values: NDArray[np.float64],

@@ -26,7 +26,14 @@ from fabkit.strips.conjugate import (
     smooth_conjugate,
 )
 from fabkit.strips.placement import PLACEMENTS, offset_vectors, secant_offset
-from fabkit.strips.polyline import _fill, _line_polyline, _param, _point_polyline, _side_of
+from fabkit.strips.polyline import (
+    _alongside,
+    _fill,
+    _line_polyline,
+    _param,
+    _point_polyline,
+    _side_of,
+)
 from fabkit.strips.sampling import MAX_AUTO_RULINGS, _curves_of, _pieces, resample_for_panels
 from fabkit.strips.strip import (
     Strip,
@@ -85,7 +92,7 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
                         max_nfev: int = 50, spacing: float | str | None = "auto",
                         split_at_breakpoints: bool = True, gaps: str = "cut",
                         anchor: float | None = None, placement: str = "tangent",
-                        ) -> list[Strip]:
+                        rows: Any = None) -> list[Strip]:
     """Developable panels circumscribed to Φ along the even geodesics (paper 1, §3.1).
 
     The four steps of the paper, for each geodesic ``s_i`` with even ``i``:
@@ -191,6 +198,13 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
         rulings), so it cuts Φ and its largest deviation is about halved; an offset
         developable is developable (:mod:`fabkit.strips.placement`). ``meta["placement"]``
         holds the offset (model units, along the panel normal).
+    rows : sequence of sequences of int, optional
+        The curves' indices by row across the pattern, when a row holds several curves
+        (a level set of the evolution in several components, regions filled after it:
+        ``pattern.params["rows"]``, what :func:`strips_from_pattern` passes). Curves of
+        even rows carry panels; each side is trimmed at the nearest curve of the rows
+        beside it that runs alongside the curve on that side. Default: one curve per
+        row, in the order given.
 
     Returns
     -------
@@ -254,27 +268,30 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
     kap = np.nan_to_num(np.maximum(np.abs(np.asarray(cv.k1)), np.abs(np.asarray(cv.k2))))
     k_ref = max(float(np.nanmax(np.abs(np.asarray(cv.gaussian)))), 1e-2 * float(kap.max()) ** 2,
                 1e-300)
+    by_row = _check_rows(rows, len(cs))
     out: list[Strip] = []
     plans: list[TrimPlan] = []
-    for i in range(0, len(cs), 2):
+    for ri, i, cand in _panel_curves(by_row):
         pieces = _pieces(cs[i]) if split_at_breakpoints else [cs[i]]
         for j, piece in enumerate(pieces):
             hp = max(h, piece.length / MAX_AUTO_RULINGS) if (h is not None and auto) else h
             guide = resample_for_panels(surface, piece, hp) if hp is not None else piece
             for st, plan in _tangent_developable_one(surface, cs, i, guide, w, thr, conjugate,
                                                      mode, wts, nfev, len(out), gaps, k_ref,
-                                                     anchor):
+                                                     anchor, cand if rows is not None else None):
+                st.meta["row"] = ri
                 st.meta["piece"] = j
                 out.append(st)
                 plans.append(plan)
     if not out:
         raise GeometryError(
-            f"no tangent-developable panel: along all {len(cs[::2])} even curves the rulings "
+            f"no tangent-developable panel: along all {sum(len(r) for r in by_row[::2])} "
+            f"even curves the rulings "
             f"conjugate to the tangent lie within {math.degrees(thr):.3g}° of it (near-asymptotic "
             "directions) or fold; use method 'binormal', a smaller threshold, or gaps='fill'",
             kind="curves")
     if gaps == "cut":
-        _warn_uncovered(cs, out, thr, surface.units)
+        _warn_uncovered(cs, [i for r in by_row[::2] for i in r], out, thr, surface.units)
     secant = placement == "secant"
     if mode == "trim":
         offsets = [0.0] * len(out)
@@ -319,10 +336,34 @@ def _offset(surface: Surface, st: Strip) -> Strip:
     return out
 
 
-def _warn_uncovered(cs: list[Any], out: list[Strip], thr: float, units: str) -> None:
+def _check_rows(rows: Any, n: int) -> list[list[int]]:
+    """``rows`` as lists of curve indices (each of ``0..n-1`` once); one per curve if None."""
+    if rows is None:
+        return [[i] for i in range(n)]
+    try:
+        out = [[int(i) for i in r] for r in rows]
+    except (TypeError, ValueError):
+        raise InvalidInput("rows must be a sequence of sequences of curve indices, got "
+                           f"{rows!r:.80}") from None
+    flat = sorted(i for r in out for i in r)
+    if flat != list(range(n)):
+        raise InvalidInput(f"rows must hold every curve index 0..{n - 1} once, got "
+                           f"{len(flat)} indices ({sorted(set(flat) ^ set(range(n)))[:5]} "
+                           "missing or extra)")
+    return out
+
+
+def _panel_curves(rows: list[list[int]]) -> list[tuple[int, int, list[int]]]:
+    """(row, curve, neighbour candidates) of every curve in an even row."""
+    return [(ri, i, [j for rr in (ri - 1, ri + 1) if 0 <= rr < len(rows) for j in rows[rr]])
+            for ri in range(0, len(rows), 2) for i in rows[ri]]
+
+
+def _warn_uncovered(cs: list[Any], even: list[int], out: list[Strip], thr: float,
+                    units: str) -> None:
     """A RuntimeWarning when the cut holes leave more than :data:`UNCOVERED_WARN` of the
     even curves' length without panel (the band around them is bare)."""
-    lengths = {i: float(cs[i].length) for i in range(0, len(cs), 2)}
+    lengths = {i: float(cs[i].length) for i in even}
     covered = dict.fromkeys(lengths, 0.0)
     for st in out:
         cut = st.meta["cut"]
@@ -362,7 +403,8 @@ def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: Sur
                              width: float | None, thr: float, conjugate: str,
                              optimize: str | None, weights: dict[str, float], max_nfev: int,
                              first_id: int, gaps: str, k_ref: float,
-                             anchor: float | None = None) -> list[tuple[Strip, TrimPlan]]:
+                             anchor: float | None = None, candidates: list[int] | None = None,
+                             ) -> list[tuple[Strip, TrimPlan]]:
     sid = f"S{first_id}"
     T, N, B = _frame(curve)
     p = np.asarray(curve.points, dtype=np.float64)
@@ -385,7 +427,12 @@ def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: Sur
     sides: dict[float, int] = {}
     spacing: dict[float, float] = {}
     dropped = None
-    for j in (i - 1, i + 1):
+    if candidates is not None:       # rows: the nearest curve alongside on each side
+        for j in candidates:
+            sign, h, along = _alongside(p, B, np.asarray(cs[j].points))
+            if along and (sign not in sides or h < spacing[sign]):
+                sides[sign], spacing[sign] = j, h
+    for j in ((i - 1, i + 1) if candidates is None else ()):
         if 0 <= j < len(cs):
             sign, h = _side_of(p, B, np.asarray(cs[j].points))
             if sign in sides:
