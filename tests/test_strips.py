@@ -782,3 +782,37 @@ def test_merging_a_near_twin_ruling_keeps_the_curve_so_mechanics_uses_the_surfac
     # jitter-free grid, edge/R ~ 0.05: the shape tensor is good to a few per cent
     assert np.allclose(m.curvature, math.sin(PSI) ** 2 / R, rtol=0.05)
     assert np.allclose(m.torsion, TAU, rtol=0.05)
+
+
+def _oblique_strip(x0, x1, yc, h, sid, seams, row, n=41, angle_deg=25.0):
+    """A flat panel on the line y = yc, x ∈ [x0, x1], its rulings at ``angle_deg`` to
+    the line (leaning back), reaching y = yc ± h: a tangent developable near the threshold."""
+    angle = math.radians(angle_deg)
+    x = np.linspace(x0, x1, n)
+    c = np.stack([x, np.full_like(x, yc), 0 * x], 1)
+    r = np.array([-math.cos(angle), math.sin(angle), 0.0])
+    v = h / math.sin(angle)
+    return Strip(c, c + v * r, c - v * r, np.tile([0, 0, 1.0], (n, 1)), id=sid,
+                 meta={"curve_index": 2 * row, "row": 2 * row, "piece": 0,
+                       "neighbours": {"left": seams[0], "right": seams[1], "ignored": None}})
+
+
+def test_seam_of_oblique_panels_offset_along_the_curve():
+    """Two panels on curves 2h apart meeting at the seam between them, the second much
+    longer and mostly beyond the first's end, their rulings 25° off the curves: they meet
+    exactly
+    (no gap, no overlap). A vote of the second's centre points by the first's nearest
+    ruling, beyond its end, is decided by the offset along the curve and picked the far
+    edge (a full panel width of overlap); the seam curve both name decides it."""
+    from fabkit.strips.evaluation import _facing_edges
+    s = plane(width=9000.0, height=1500.0, resolution=31)
+    h = 100.0
+    a = _oblique_strip(0.0, 400.0, -h, h, "A", (1, None), 0)
+    b = _oblique_strip(-300.0, 3700.0, h, h, "B", (3, 1), 1, n=161)
+    (ea, _), = _facing_edges([(a, b)])
+    assert ea is a.right                       # the vote alone: the far edge
+    ev = S.evaluate([a, b], s)
+    (se,) = ev.seams
+    assert (se.a, se.b) == ("A", "B")
+    assert se.max_gap < 1e-6 and se.max_overlap < 1e-6
+    assert se.coverage > 0.0

@@ -316,6 +316,31 @@ def _curvature_maxima(ss: list[Strip]) -> tuple[list[float], list[float]]:
         kmax[p], kmean[p] = float(Kx[lo:hi].max()), float(K[lo:hi].mean())
     return kmax, kmean
 
+def _seam_edges(pairs: list[tuple[Strip, Strip]]
+                ) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
+    """The facing edges of every pair: from the seam curve the two panels share where
+    both name their seam curves (tangent developables, ``meta["neighbours"]``: the edge
+    on that side), else by :func:`_facing_edges`' vote. The vote takes the side of each
+    of ``b``'s centre points from ``a``'s nearest ruling, which for rulings far from
+    perpendicular to the curve (tangent developables near the 20° threshold) is decided
+    by the offset along the curve beyond ``a``'s end: on libigl's roof it picked the far
+    edge of three pairs of partly side-by-side pieces, a 2.5 m "overlap" each."""
+    known: list[tuple[NDArray[np.float64], NDArray[np.float64]] | None] = []
+    for a, b in pairs:
+        na, nb = a.meta.get("neighbours") or {}, b.meta.get("neighbours") or {}
+        shared = ({na.get("left"), na.get("right")} & {nb.get("left"), nb.get("right")}
+                  - {None})
+        if len(shared) == 1:
+            (j,) = shared
+            known.append((a.left if na.get("left") == j else a.right,
+                          b.left if nb.get("left") == j else b.right))
+        else:
+            known.append(None)
+    rest = [p for p, k in zip(pairs, known) if k is None]
+    voted = iter(_facing_edges(rest)) if rest else iter(())
+    return [k if k is not None else next(voted) for k in known]
+
+
 def _facing_edges(pairs: list[tuple[Strip, Strip]]
                   ) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
     """The facing edges ``(_facing_edge(a, b), _facing_edge(b, a))`` of every pair.
@@ -754,7 +779,7 @@ def evaluate(strips: list[Strip], surface: Surface | None = None) -> StripsEvalu
                                       dmax, dmean, omax, ofrac, float(s.widths.min()),
                                       float(s.widths.max())))
     pairs = _neighbour_pairs(ss)
-    edges = _facing_edges(pairs)
+    edges = _seam_edges(pairs)
     normals: list[Any] = [None] * len(pairs)
     if surf is not None and pairs:  # the surface normals at every seam, one query
         allE = np.concatenate([e[0] for e in edges])
