@@ -264,9 +264,70 @@ def _frame_kernel(fo: Any, w: Any, do: Any, fi: Any, di: Any, X: Any, Y: Any, V:
     return fo.shape[0]
 
 
+def _closest_on_triangle(tri: Any, f: int, px: float, py: float, pz: float,
+                         ) -> tuple[float, float, float]:
+    """Closest point on triangle ``tri[f]`` to ``(px, py, pz)`` (Ericson, *Real-Time
+    Collision Detection*, 5.1.5: Voronoi regions of the corners, edges and face). Shared
+    by the compiled kernels (:func:`numba_closest_kernel` binds its jitted version)."""
+    ax, ay, az = tri[f, 0, 0], tri[f, 0, 1], tri[f, 0, 2]
+    abx, aby, abz = tri[f, 1, 0] - ax, tri[f, 1, 1] - ay, tri[f, 1, 2] - az
+    acx, acy, acz = tri[f, 2, 0] - ax, tri[f, 2, 1] - ay, tri[f, 2, 2] - az
+    apx, apy, apz = px - ax, py - ay, pz - az
+    d1 = abx * apx + aby * apy + abz * apz
+    d2 = acx * apx + acy * apy + acz * apz
+    # the answer as a + v * ab + w * ac
+    if d1 <= 0.0 and d2 <= 0.0:
+        v, w = 0.0, 0.0
+    else:
+        bpx, bpy, bpz = apx - abx, apy - aby, apz - abz
+        d3 = abx * bpx + aby * bpy + abz * bpz
+        d4 = acx * bpx + acy * bpy + acz * bpz
+        if d3 >= 0.0 and d4 <= d3:
+            v, w = 1.0, 0.0
+        else:
+            vc = d1 * d4 - d3 * d2
+            if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+                v, w = d1 / (d1 - d3), 0.0
+            else:
+                cpx, cpy, cpz = apx - acx, apy - acy, apz - acz
+                d5 = abx * cpx + aby * cpy + abz * cpz
+                d6 = acx * cpx + acy * cpy + acz * cpz
+                if d6 >= 0.0 and d5 <= d6:
+                    v, w = 0.0, 1.0
+                else:
+                    vb = d5 * d2 - d1 * d6
+                    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+                        v, w = 0.0, d2 / (d2 - d6)
+                    else:
+                        va = d3 * d6 - d5 * d4
+                        if va <= 0.0 and d4 - d3 >= 0.0 and d5 - d6 >= 0.0:
+                            w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+                            v = 1.0 - w  # on edge bc: b + w (c - b)
+                        else:
+                            den = 1.0 / (va + vb + vc)
+                            v, w = vb * den, vc * den
+    qx = ax + v * abx + w * acx
+    qy = ay + v * aby + w * acy
+    qz = az + v * abz + w * acz
+    return qx, qy, qz
+
+
+_CLOSEST_PY = _closest_on_triangle
+
+
+def _bind_closest() -> bool:
+    """Put the jitted :func:`_closest_on_triangle` under its name, where the kernels that
+    call it look it up when numba compiles them; False without numba."""
+    fn = njit_or_none(_CLOSEST_PY)
+    if fn is None:
+        return False
+    globals()["_closest_on_triangle"] = fn
+    return True
+
+
 def numba_closest_kernel() -> Any:
     """The jitted closest-point-on-triangle kernel, or None when numba is not installed."""
-    return njit_or_none(_closest_kernel)
+    return njit_or_none(_closest_kernel) if _bind_closest() else None
 
 
 def _closest_kernel(tri: Any, fid: Any, pts: Any, out: Any, dist: Any, stop: Any) -> int:
@@ -277,48 +338,8 @@ def _closest_kernel(tri: Any, fid: Any, pts: Any, out: Any, dist: Any, stop: Any
     for i in range(fid.shape[0]):
         if (i % POLL) == 0 and stop[0] != 0:
             return STOPPED
-        f = fid[i]
-        ax, ay, az = tri[f, 0, 0], tri[f, 0, 1], tri[f, 0, 2]
-        abx, aby, abz = tri[f, 1, 0] - ax, tri[f, 1, 1] - ay, tri[f, 1, 2] - az
-        acx, acy, acz = tri[f, 2, 0] - ax, tri[f, 2, 1] - ay, tri[f, 2, 2] - az
         px, py, pz = pts[i, 0], pts[i, 1], pts[i, 2]
-        apx, apy, apz = px - ax, py - ay, pz - az
-        d1 = abx * apx + aby * apy + abz * apz
-        d2 = acx * apx + acy * apy + acz * apz
-        # the answer as a + v * ab + w * ac
-        if d1 <= 0.0 and d2 <= 0.0:
-            v, w = 0.0, 0.0
-        else:
-            bpx, bpy, bpz = apx - abx, apy - aby, apz - abz
-            d3 = abx * bpx + aby * bpy + abz * bpz
-            d4 = acx * bpx + acy * bpy + acz * bpz
-            if d3 >= 0.0 and d4 <= d3:
-                v, w = 1.0, 0.0
-            else:
-                vc = d1 * d4 - d3 * d2
-                if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
-                    v, w = d1 / (d1 - d3), 0.0
-                else:
-                    cpx, cpy, cpz = apx - acx, apy - acy, apz - acz
-                    d5 = abx * cpx + aby * cpy + abz * cpz
-                    d6 = acx * cpx + acy * cpy + acz * cpz
-                    if d6 >= 0.0 and d5 <= d6:
-                        v, w = 0.0, 1.0
-                    else:
-                        vb = d5 * d2 - d1 * d6
-                        if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
-                            v, w = 0.0, d2 / (d2 - d6)
-                        else:
-                            va = d3 * d6 - d5 * d4
-                            if va <= 0.0 and d4 - d3 >= 0.0 and d5 - d6 >= 0.0:
-                                w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
-                                v = 1.0 - w  # on edge bc: b + w (c - b)
-                            else:
-                                den = 1.0 / (va + vb + vc)
-                                v, w = vb * den, vc * den
-        qx = ax + v * abx + w * acx
-        qy = ay + v * aby + w * acy
-        qz = az + v * abz + w * acz
+        qx, qy, qz = _closest_on_triangle(tri, fid[i], px, py, pz)
         out[i, 0], out[i, 1], out[i, 2] = qx, qy, qz
         dist[i] = np.sqrt((qx - px) ** 2 + (qy - py) ** 2 + (qz - pz) ** 2)
     return fid.shape[0]
@@ -345,7 +366,7 @@ def _points_kernel(fo: Any, w: Any, V: Any, F: Any, pts: Any, stop: Any) -> int:
 
 def numba_grid_kernel() -> Any:
     """The jitted closest-face search over a uniform grid of face boxes, or None."""
-    return njit_or_none(_grid_kernel)
+    return njit_or_none(_grid_kernel) if _bind_closest() else None
 
 
 def _grid_kernel(tri: Any, lo: Any, h: float, dims: Any, cstart: Any, cface: Any,
@@ -391,46 +412,7 @@ def _grid_kernel(tri: Any, lo: Any, h: float, dims: Any, cstart: Any, cface: Any
                         c = (iz * ny + iy) * nx + ix
                         for e in range(cstart[c], cstart[c + 1]):
                             f = cface[e]
-                            ax, ay, az = tri[f, 0, 0], tri[f, 0, 1], tri[f, 0, 2]
-                            abx, aby, abz = tri[f, 1, 0] - ax, tri[f, 1, 1] - ay, tri[f, 1, 2] - az
-                            acx, acy, acz = tri[f, 2, 0] - ax, tri[f, 2, 1] - ay, tri[f, 2, 2] - az
-                            apx, apy, apz = px - ax, py - ay, pz - az
-                            d1 = abx * apx + aby * apy + abz * apz
-                            d2 = acx * apx + acy * apy + acz * apz
-                            if d1 <= 0.0 and d2 <= 0.0:
-                                v, w = 0.0, 0.0
-                            else:
-                                bpx, bpy, bpz = apx - abx, apy - aby, apz - abz
-                                d3 = abx * bpx + aby * bpy + abz * bpz
-                                d4 = acx * bpx + acy * bpy + acz * bpz
-                                if d3 >= 0.0 and d4 <= d3:
-                                    v, w = 1.0, 0.0
-                                else:
-                                    vc = d1 * d4 - d3 * d2
-                                    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
-                                        v, w = d1 / (d1 - d3), 0.0
-                                    else:
-                                        cpx, cpy, cpz = apx - acx, apy - acy, apz - acz
-                                        d5 = abx * cpx + aby * cpy + abz * cpz
-                                        d6 = acx * cpx + acy * cpy + acz * cpz
-                                        if d6 >= 0.0 and d5 <= d6:
-                                            v, w = 0.0, 1.0
-                                        else:
-                                            vb = d5 * d2 - d1 * d6
-                                            if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
-                                                v, w = 0.0, d2 / (d2 - d6)
-                                            else:
-                                                va = d3 * d6 - d5 * d4
-                                                if (va <= 0.0 and d4 - d3 >= 0.0
-                                                        and d5 - d6 >= 0.0):
-                                                    w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
-                                                    v = 1.0 - w
-                                                else:
-                                                    den = 1.0 / (va + vb + vc)
-                                                    v, w = vb * den, vc * den
-                            qx = ax + v * abx + w * acx
-                            qy = ay + v * aby + w * acy
-                            qz = az + v * abz + w * acz
+                            qx, qy, qz = _closest_on_triangle(tri, f, px, py, pz)
                             d = np.sqrt((qx - px) ** 2 + (qy - py) ** 2 + (qz - pz) ** 2)
                             if d < best or (d == best and f < bf):
                                 best, bf, bx, by, bz = d, f, qx, qy, qz
