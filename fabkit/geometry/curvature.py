@@ -981,7 +981,7 @@ def _edge_turn(surface: Surface) -> NDArray[np.float64]:
     """(n,) turn of the normal across one edge at each vertex (radians): the mean
     length of its edges times its largest |κ| (degree-2 jets); 0 where unknown."""
     e = surface.edges_unique
-    ln = np.linalg.norm(surface.vertices[e[:, 0]] - surface.vertices[e[:, 1]], axis=1)
+    ln = surface.edge_lengths
     n = surface.n_vertices
     cnt = np.bincount(e.ravel(), minlength=n)
     h = np.bincount(e.ravel(), weights=np.repeat(ln, 2), minlength=n) / np.maximum(cnt, 1)
