@@ -135,7 +135,7 @@ def _where(td, s):
     for t in td:
         p, A, B = np.asarray(t.center), np.asarray(t.left), np.asarray(t.right)
         k = len(p)
-        d, over, _ = _distances(s, t)
+        d, over, _, _ = _distances(s, t)
         d = np.where(over, 0.0, d).reshape(k, len(ACROSS))
         pts = A[:, None] * (1 - ACROSS[None, :, None]) + B[:, None] * ACROSS[None, :, None]
         v = np.linalg.norm(pts - p[:, None], axis=2)

@@ -34,7 +34,7 @@ def _deviation(surface: Surface, strip: Strip) -> tuple[float, float, float, flo
     it sideways (the distance to the closest boundary point, its component along the
     surface normal left out: a panel that cuts or floats above Φ at the boundary is
     not hanging over it) and the fraction of points that are (see :func:`_distances`)."""
-    d, over, side = _distances(surface, strip)
+    d, over, side, _ = _distances(surface, strip)
     inner = d[~over]
     dmax, dmean = (float(inner.max()), float(inner.mean())) if inner.size else (0.0, 0.0)
     return dmax, dmean, (float(side[over].max()) if over.any() else 0.0), float(over.mean())
@@ -42,10 +42,12 @@ def _deviation(surface: Surface, strip: Strip) -> tuple[float, float, float, flo
 
 def _distances(surface: Surface, strip: Strip) -> tuple[NDArray[np.float64],
                                                          NDArray[np.bool_],
+                                                         NDArray[np.float64],
                                                          NDArray[np.float64]]:
     """Distance of panel sample points from Φ, whether each one overhangs Φ's
     boundary (its closest point is on a boundary edge and it lies off to the side,
-    not above or below the surface), and that sideways part of its distance."""
+    not above or below the surface), that sideways part of its distance, and the
+    (p, 3) offsets from the closest points."""
     f = ACROSS[None, :, None]
     pts = (strip.left[:, None, :] * (1 - f) + strip.right[:, None, :] * f).reshape(-1, 3)
     loc = surface.locate(pts)
@@ -63,7 +65,7 @@ def _distances(surface: Surface, strip: Strip) -> tuple[NDArray[np.float64],
         on_edge |= (w[:, k] <= tiny) & fb[:, a] & fb[:, b]
         on_edge |= (w[:, k] >= 1 - tiny) & fb[:, k]  # at a boundary vertex
     over = on_edge & (side > 1e-6 * float(surface.diagonal))
-    return d, over, side
+    return d, over, side, off
 
 
 @dataclass(frozen=True)

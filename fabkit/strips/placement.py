@@ -68,12 +68,9 @@ def secant_offset(surface: Surface, strip: Strip, normals: NDArray[np.float64]) 
     centres the panel's signed distances to Φ: ``−(max + min)/2`` over the panel's
     sample points (rulings sampled across, as the deviation is measured), points
     overhanging Φ's boundary left out. 0 for a panel with no point over Φ."""
-    d, over, _ = _distances(surface, strip)
-    f = ACROSS[None, :, None]
-    pts = (strip.left[:, None, :] * (1 - f) + strip.right[:, None, :] * f).reshape(-1, 3)
-    loc = surface.locate(pts)
+    d, over, _, off = _distances(surface, strip)
     m = np.repeat(np.asarray(normals, dtype=np.float64), len(ACROSS), axis=0)
-    sd = _dot(pts - np.asarray(loc.points), m)
+    sd = _dot(off, m)
     sd = np.where(np.abs(sd) > 0, np.sign(sd), 1.0) * d       # signed, the distance's size
     inner = sd[~over]
     if not inner.size:
