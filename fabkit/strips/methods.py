@@ -113,10 +113,10 @@ def strips_from_pattern(surface: Surface, curves: Any, width: float | None = Non
     """
     if method not in METHODS:
         raise InvalidInput(f"method must be one of {', '.join(METHODS)}, got {method!r}")
-    if width is None:
-        params = getattr(curves, "params", None)
-        if isinstance(params, dict) and params.get("width") is not None:
-            width = float(params["width"])
+    params = getattr(curves, "params", None)
+    params = params if isinstance(params, dict) else {}
+    if width is None and params.get("width") is not None:
+        width = float(params["width"])
     cs = _curves_of(curves)
     if not cs:
         raise InvalidInput("curves must hold at least one curve, got none")
@@ -140,7 +140,7 @@ def strips_from_pattern(surface: Surface, curves: Any, width: float | None = Non
                 st.meta.update(curve_index=i, piece=j)
                 out.append(st)
         return out
-    rows = getattr(curves, "params", {}).get("rows") if hasattr(curves, "params") else None
+    rows = params.get("rows")
     if rows is not None and "rows" not in kw and (
             any(len(r) != 1 for r in rows) or [r[0] for r in rows] != list(range(len(cs)))):
         kw["rows"] = rows          # a row of several curves: neighbours by row, not index
