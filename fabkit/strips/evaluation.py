@@ -20,7 +20,13 @@ from fabkit._util.arrays import dot as _dot
 from fabkit._util.arrays import unit as _unit
 from fabkit.errors import InvalidInput
 from fabkit.geometry._kernels import numba_crossings_kernel, numba_nearest_kernel
-from fabkit.strips.strip import ACROSS, Strip, _spaced
+from fabkit.strips.strip import (
+    ACROSS,
+    Strip,
+    _gaussian_extreme_from_terms,
+    _gaussian_from_terms,
+    _spaced,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     from fabkit.geometry.surface import Surface
@@ -297,22 +303,10 @@ def _curvature_maxima(ss: list[Strip]) -> tuple[list[float], list[float]]:
         near = np.where(np.abs(u - u[kp[pos - 1]]) <= np.abs(u[kp[pos]] - u), pos - 1, pos)
         full[lo:hi] = starts[g] + near
     det, a, b = det[full], a[full], b[full]
-    # Strip.gaussian_extreme: |a + v b|² smallest on the segment
-    bb = np.einsum("ij,ij->i", b, b)
-    ab = np.einsum("ij,ij->i", a, b)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        v = np.where(bb > 0, -ab / bb, 0.0)
-    v = np.clip(v, 0.0, width)
-    xv = a + v[:, None] * b
-    q = np.einsum("ij,ij->i", xv, xv)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        Kx = np.abs(np.where(q > 0, -(det ** 2) / (q * q), 0.0))
+    Kx = np.abs(_gaussian_extreme_from_terms(det, a, b, width))  # Strip.gaussian_extreme
     # Strip.gaussian_curvature at the centre point of each ruling
     vcen = np.einsum("ij,ij->i", C - L, rul)[:, None]
-    q2 = np.einsum("ij,ij->i", a, a)[:, None] + 2 * vcen * ab[:, None] \
-        + vcen * vcen * bb[:, None]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        K = np.abs(np.where(q2 > 0, -(det[:, None] ** 2) / (q2 * q2), 0.0)[:, 0])
+    K = np.abs(_gaussian_from_terms(det, a, b, vcen)[:, 0])
     for g, p in enumerate(batch):
         lo, hi = int(off[g]), int(off[g + 1])
         kmax[p], kmean[p] = float(Kx[lo:hi].max()), float(K[lo:hi].mean())

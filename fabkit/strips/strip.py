@@ -45,6 +45,34 @@ __all__ = ["ACROSS", "PanelEvaluation", "SeamEvaluation", "Strip", "StripsEvalua
 ACROSS = np.linspace(0.0, 1.0, 5)
 
 
+def _gaussian_from_terms(det: NDArray[np.float64], a: NDArray[np.float64],
+                         b: NDArray[np.float64], v: NDArray[np.float64]
+                         ) -> NDArray[np.float64]:
+    """K = −det² / |a + v·b|⁴ of a ruled surface from its terms (see
+    :meth:`Strip._ruled_terms`) at offsets ``v`` (k, m) along the rulings; 0 where
+    ``a + v·b`` vanishes."""
+    q = np.einsum("ij,ij->i", a, a)[:, None] + 2 * v * np.einsum("ij,ij->i", a, b)[:, None] \
+        + v * v * np.einsum("ij,ij->i", b, b)[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(q > 0, -(det[:, None] ** 2) / (q * q), 0.0)
+
+
+def _gaussian_extreme_from_terms(det: NDArray[np.float64], a: NDArray[np.float64],
+                                 b: NDArray[np.float64], widths: NDArray[np.float64]
+                                 ) -> NDArray[np.float64]:
+    """(k,) most negative K on each ruling segment ``[0, widths]`` from the terms: |K| is
+    largest where ``|a + v·b|²`` is smallest (the striction point, clamped)."""
+    bb = np.einsum("ij,ij->i", b, b)
+    ab = np.einsum("ij,ij->i", a, b)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v = np.where(bb > 0, -ab / bb, 0.0)
+    v = np.clip(v, 0.0, widths)
+    x = a + v[:, None] * b
+    q = np.einsum("ij,ij->i", x, x)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(q > 0, -(det ** 2) / (q * q), 0.0)
+
+
 def _spaced(u: NDArray[np.float64], rel: float = 0.05) -> NDArray[np.bool_]:
     """Samples of the arc-length sequence ``u`` kept for differentiation: each at least
     ``rel`` × the median step past the previous kept one (the last sample replaces the
@@ -248,10 +276,7 @@ class Strip:
         else:
             f = np.atleast_1d(np.asarray(fractions, dtype=np.float64))
             v = self.widths[:, None] * f[None, :]
-        q = np.einsum("ij,ij->i", a, a)[:, None] + 2 * v * np.einsum("ij,ij->i", a, b)[:, None] \
-            + v * v * np.einsum("ij,ij->i", b, b)[:, None]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            K = np.where(q > 0, -(det[:, None] ** 2) / (q * q), 0.0)
+        K = _gaussian_from_terms(det, a, b, v)
         return K[:, 0] if fractions is None else K
 
     def singular_rulings(self) -> NDArray[np.bool_]:
@@ -276,15 +301,7 @@ class Strip:
         largest where it is smallest (the striction point, clamped to the segment).
         """
         det, a, b = self._ruled_terms()
-        bb = np.einsum("ij,ij->i", b, b)
-        ab = np.einsum("ij,ij->i", a, b)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            v = np.where(bb > 0, -ab / bb, 0.0)
-        v = np.clip(v, 0.0, self.widths)
-        x = a + v[:, None] * b
-        q = np.einsum("ij,ij->i", x, x)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return np.where(q > 0, -(det ** 2) / (q * q), 0.0)
+        return _gaussian_extreme_from_terms(det, a, b, self.widths)
 
 
 # the evaluation lives in fabkit.strips.evaluation; its names stay importable from here
