@@ -432,22 +432,23 @@ def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: Sur
             sign, h, along = _alongside(p, B, np.asarray(cs[j].points))
             if along and (sign not in sides or h < spacing[sign]):
                 sides[sign], spacing[sign] = j, h
-    for j in ((i - 1, i + 1) if candidates is None else ()):
-        if 0 <= j < len(cs):
-            sign, h = _side_of(p, B, np.asarray(cs[j].points))
-            if sign in sides:
-                # Both neighbours on one side (curves out of order, or crossing curves of
-                # a pattern on a doubly curved surface): the nearer one trims that side,
-                # the other side is trimmed as if it had no neighbour.
-                far = j if h >= spacing[sign] else sides[sign]
-                warnings.warn(
-                    f"curves {sides[sign]} and {j}, both neighbours of curve {i}, lie on the "
-                    f"same side of it; its panel ignores curve {far} (give the curves in order "
-                    "across the pattern)", RuntimeWarning, stacklevel=4)
-                dropped = far
-                if far == j:
-                    continue
-            sides[sign], spacing[sign] = j, h
+    else:                            # the curves before and after it in the list
+        for j in (i - 1, i + 1):
+            if 0 <= j < len(cs):
+                sign, h = _side_of(p, B, np.asarray(cs[j].points))
+                if sign in sides:
+                    # Both neighbours on one side (curves out of order, or crossing curves of
+                    # a pattern on a doubly curved surface): the nearer one trims that side,
+                    # the other side is trimmed as if it had no neighbour.
+                    far = j if h >= spacing[sign] else sides[sign]
+                    warnings.warn(
+                        f"curves {sides[sign]} and {j}, both neighbours of curve {i}, lie on the "
+                        f"same side of it; its panel ignores curve {far} (give the curves in order "
+                        "across the pattern)", RuntimeWarning, stacklevel=4)
+                    dropped = far
+                    if far == j:
+                        continue
+                sides[sign], spacing[sign] = j, h
     if len(sides) == 1 and width is None and dropped is not None:
         raise GeometryError(
             f"curve {i}: both neighbours lie on the same side of it and no width was given "
