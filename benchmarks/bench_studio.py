@@ -105,8 +105,8 @@ VARIANTS: dict[str, dict[str, object]] = {
         "fabkit.studio.session.DRAG_PREDICT": True},
     "Cholesky, fresh factor, fundamental supernodes, row trsm": {
         "fabkit.origami.design_linalg.CHOLESKY": True,
-        "fabkit.origami.design_cholesky.RELAX": False,
-        "fabkit.origami.design_cholesky._BLOCK": 1 << 30,
+        "fabkit._util.supernodal.RELAX": False,
+        "fabkit._util.supernodal._BLOCK": 1 << 30,
         "fabkit.studio.session.DRAG_REFACTOR": True,
         "fabkit.studio.session.DRAG_PREDICT": False},
     "Cholesky, fresh factor per update (the default)": {
@@ -220,7 +220,7 @@ def profile_session(N: int, updates: int) -> dict[str, float] | None:
     t_adv, _ = cum("_advance")
     t_fact, _ = cum("__init__", "design_linalg")  # _NormalFactor (+ its trivial wrappers)
     t_lu, n_lu = cum("<method 'solve' of 'SuperLU' objects>", "")
-    t_ch, n_ch = cum("solve", "design_cholesky")
+    t_ch, n_ch = cum("solve", "supernodal")
     t_lu, n_lu = t_lu + t_ch, n_lu + n_ch
     t_val, n_val = cum("_values")
     t_state, _ = cum("state", "studio")
@@ -305,13 +305,13 @@ def bench_http(N: int, updates: int) -> tuple[dict[str, float], float] | None:
 
 def bench_factor(N: int, rounds: int = 15, reps: int = 5) -> dict[str, dict[str, float]] | None:
     """The factorisation of the studio's ``J Jᵀ + εI`` (after one drag step, in the
-    order of its first factorisation) by :class:`~fabkit.origami.design_cholesky.
+    order of its first factorisation) by :class:`~fabkit._util.supernodal.
     SupernodalPattern` in its variants, interleaved round by round in this run (median
     CPU ms of a factorisation), with the supernode counts and the back-substitution:
     the fundamental supernodes with row-by-row triangular solves (before relaxed
     amalgamation), relaxed supernodes with the same, relaxed with blocked ones (the
     default)."""
-    import fabkit.origami.design_cholesky as dch
+    import fabkit._util.supernodal as dch
     from fabkit.origami import DesignSolver
     kern = dch.supernodal_kernels()
     if kern is None:

@@ -218,7 +218,7 @@ def test_supernodal_cholesky_solves_and_refuses_an_indefinite_matrix() -> None:
     import scipy.sparse as sp
     from scipy.sparse.csgraph import reverse_cuthill_mckee
 
-    from fabkit.origami.design_cholesky import SupernodalPattern, supernodal_kernels
+    from fabkit._util.supernodal import SupernodalPattern, supernodal_kernels
     kern = supernodal_kernels()
     assert kern is not None
     g = 12
@@ -275,7 +275,7 @@ def test_relaxed_supernodes_solve_as_the_fundamental_ones() -> None:
     import scipy.sparse as sp
     import scipy.sparse.linalg as spla
 
-    from fabkit.origami.design_cholesky import SupernodalPattern, supernodal_kernels
+    from fabkit._util.supernodal import SupernodalPattern, supernodal_kernels
     kern = supernodal_kernels()
     assert kern is not None
     m, X = _miura(10)

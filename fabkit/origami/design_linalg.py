@@ -4,7 +4,7 @@ Both need ``J Jᵀ y = b`` (``J`` the Jacobian of Eq. 8 on the free columns):
 the projection ``Δx = Δx0 − Jᵀ y`` with ``b = J Δx0`` (Eq. 9) and the minimum-norm
 Newton step ``Δx = −Jᵀ y`` with ``b = c``. :class:`_NormalFactor` is a sparse LU
 of ``J Jᵀ + εI`` (SuperLU, symmetric mode; the refactorisations of a known pattern
-by the compiled supernodal Cholesky of :mod:`fabkit.origami.design_cholesky` when
+by the compiled supernodal Cholesky of :mod:`fabkit._util.supernodal` when
 ``CHOLESKY``) with iterative refinement and factor-preconditioned CG;
 :class:`_NormalSolves` (a base of :class:`fabkit.origami.design.DesignSolver`)
 keeps the factor of an earlier update of a drag and solves the next updates by CG
@@ -23,9 +23,9 @@ import scipy.sparse.linalg as spla
 from numpy.typing import ArrayLike, NDArray
 
 from fabkit._util.arrays import as_float_array
+from fabkit._util.supernodal import SupernodalPattern, supernodal_kernels
 from fabkit.errors import SolverError
 from fabkit.origami._design_kernels import normal_kernel
-from fabkit.origami.design_cholesky import SupernodalPattern, supernodal_kernels
 from fabkit.origami.design_constraints import DesignConstraints
 from fabkit.origami.topology import DesignTopology
 
@@ -45,7 +45,7 @@ PCG_MAX = 30
 #: CG iterations on one solve after which the next step refactorises.
 PCG_REFACTOR = 6
 #: Refactorisations of a known pattern by the compiled supernodal Cholesky
-#: (:mod:`fabkit.origami.design_cholesky`; about half SuperLU's time on a 32×32
+#: (:mod:`fabkit._util.supernodal`; about half SuperLU's time on a 32×32
 #: Miura, benchmarks/bench_studio.py) instead of SuperLU's LU; False: SuperLU (the
 #: benchmark's reference in the same run). Without numba SuperLU is used either way.
 CHOLESKY = True

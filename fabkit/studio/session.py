@@ -57,7 +57,7 @@ DRAG_PREDICT = False
 #: to stop), and every Newton iteration of the update reuses it, one
 #: back-substitution each (~4 per update on a 32×32 Miura). False: the factor of an
 #: earlier update preconditions CG and is replaced when CG needs ``PCG_REFACTOR``
-#: iterations. With the supernodal Cholesky (fabkit.origami.design_cholesky) the
+#: iterations. With the supernodal Cholesky (fabkit._util.supernodal) the
 #: fresh factor is the cheaper: 32.8 vs 40.5 ms CPU per update on a 32×32 Miura,
 #: interleaved in one run of benchmarks/bench_studio.py.
 DRAG_REFACTOR = True

@@ -1,7 +1,10 @@
-"""Supernodal Cholesky of ``J Jᵀ + εI`` for a fixed sparsity pattern (compiled).
+"""Supernodal Cholesky of a symmetric positive definite matrix whose sparsity pattern
+stays fixed while its values change (compiled).
 
-The normal matrix of the design solves (:mod:`fabkit.origami.design_linalg`) keeps
-its structure through a drag; only its values change. :class:`SupernodalPattern`
+Two solvers refactor one pattern many times: the normal matrix ``J Jᵀ + εI`` of the
+origami design solves (:mod:`fabkit.origami.design_linalg`) keeps its structure
+through a drag, the damped normal equations of the developable fit
+(:mod:`fabkit.strips.fit`) through a round of Levenberg–Marquardt steps. :class:`SupernodalPattern`
 does the symbolic work once for the ordered pattern ``P A Pᵀ`` (the elimination
 tree and the column structure of ``L`` by row subtrees, Liu 1990 / Davis, *Direct
 Methods for Sparse Linear Systems* §4; the fundamental supernodes — runs of
