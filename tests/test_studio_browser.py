@@ -78,7 +78,13 @@ def test_page_loads_without_script_errors(page):
 
 
 def test_views_are_drawn(page):
-    # 3D view: the background is (244, 245, 247); the model covers a good part of it
+    # 3D view: the background is (244, 245, 247); the model covers a good part of it.
+    # The module's tests share the page in any order (xdist), and a state another test
+    # left (folded, dragged, reloaded) can cover less (4.6 % drawn, once, in a whole-
+    # suite run), so the design state (7.7 % drawn) is shown first
+    page.locator("#to-design").click()
+    _idle(page)
+    page.evaluate("new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
     img = _pixels(page, "#view3d canvas")
     drawn = np.any(np.abs(img - [244, 245, 247]) > 12, axis=-1).mean()
     assert drawn > 0.05, f"3D view is nearly empty ({drawn:.1%} drawn pixels)"
