@@ -14,7 +14,10 @@ For each case, in one run on this machine, the same curves go through
 * **secant** — the defaults with ``placement="secant"``: each panel offset along its
   normals by the midpoint of its signed distances to the surface, so that it cuts the
   surface (:mod:`fabkit.strips.placement`); printed with its deviation, gap and overlap
-  as ratios to **now**.
+  as ratios to **now**;
+* **fit** — ``placement="fit"``: the secant panels' trims then fitted to the surface
+  all together (:mod:`fabkit.strips.fit`), taken only when no worse; printed as ratios
+  to **secant**, with what the fit reached whether taken or not.
 
 Printed per case: seconds per panel (and the ratios), and the figures of issue 19's
 goals: panel |K|max relative to the surface's |K|max (for the cylinder, whose K is 0,
@@ -210,6 +213,10 @@ def _run(s, cs, w, kscale, **kw):
             "warp": max(_warp(t) for t in td) / wd, "unc": unc / tot if tot else 0.0}
 
 
+def _wd(td):
+    return float(np.median(np.concatenate([t.widths for t in td])))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", nargs="*", default=list(CASES), choices=list(CASES))
@@ -233,6 +240,7 @@ def main() -> None:
         runs["start"] = _run(s, cs, w, kscale, gaps="fill")
         runs["now"] = _run(s, cs, w, kscale, anchor=a.anchor)
         runs["secant"] = _run(s, cs, w, kscale, anchor=a.anchor, placement="secant")
+        runs["fit"] = _run(s, cs, w, kscale, anchor=a.anchor, placement="fit")
         for label, r in runs.items():
             print(f"  {label:6s} {r['s']:.3f} s/panel ({r['n']} panels, {r['n_filled']} on curves "
                   f"with deleted rulings); |K|max/scale {r['K']:.3g}; quad warp/w {r['warp']:.2g}; "
@@ -243,6 +251,14 @@ def main() -> None:
         print(f"  secant/now: deviation {runs['secant']['dev'] / runs['now']['dev']:.2f}x, "
               f"gap {runs['secant']['gap'] / max(runs['now']['gap'], 1e-300):.2f}x, overlap "
               f"{runs['secant']['ovl'] / max(runs['now']['ovl'], 1e-300):.2f}x")
+        rep = runs["fit"]["td"][0].meta["placement"]["fit"]
+        print(f"  fit/secant: deviation {runs['fit']['dev'] / runs['secant']['dev']:.2f}x, "
+              f"gap {runs['fit']['gap'] / max(runs['secant']['gap'], 1e-300):.2f}x, overlap "
+              f"{runs['fit']['ovl'] / max(runs['secant']['ovl'], 1e-300):.2f}x (the fit "
+              f"{'taken' if rep['taken'] else 'not taken'}; fitted: deviation/w "
+              f"{rep['figures']['fitted']['deviation_max'] / _wd(runs['fit']['td']):.4f}, gap/w "
+              f"{rep['figures']['fitted']['max_gap'] / _wd(runs['fit']['td']):.4f}, overlap/w "
+              f"{rep['figures']['fitted']['max_overlap'] / _wd(runs['fit']['td']):.4f})")
         ratios = ", ".join(f"{lab}/now {r['s'] / runs['now']['s']:.1f}x"
                            for lab, r in runs.items() if lab != "now")
         print(f"  time per panel: {ratios}")

@@ -426,9 +426,10 @@ def register(sub: Any, common: Callable[..., None]) -> None:
                         "required")
     p.add_argument("--method", choices=["binormal", "tangent-developable"], default="binormal",
                    help="panel surface (paper 1, §3) (default: %(default)s)")
-    p.add_argument("--placement", choices=["tangent", "secant"], default="tangent",
+    p.add_argument("--placement", choices=["tangent", "secant", "fit"], default="tangent",
                    help="tangent-developable panels: touching the surface along their "
-                        "curve, or offset to cut it (about half the deviation) "
+                        "curve, offset to cut it (about half the deviation), or fit: "
+                        "secant, then all panels fitted to the surface together "
                         "(default: %(default)s)")
     p.add_argument("--pattern", choices=["evolution", "parallel-transport", "level-set",
                                          "segmented"],

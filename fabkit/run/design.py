@@ -238,6 +238,9 @@ def _design_at(job: Job, model: Any, surface: Any, width: float,
         kw = ({"placement": job.panels.placement}
               if job.panels.method == "tangent-developable" else {})
         raw = strips_from_pattern(surface, pat, width, method=job.panels.method, **kw)
+        fit = raw[0].meta.get("placement", {}).get("fit") if raw else None
+        if fit:
+            notes.append(_fit_note(fit))
         if job.panels.method == "binormal":
             # filler curves of the coverage continuation carry their own (narrower) width
             from fabkit.strips import binormal
@@ -271,3 +274,17 @@ def _design_at(job: Job, model: Any, surface: Any, width: float,
                        refinement=refinement, pattern=pat, strips=strips, dropped=dropped,
                        notes=notes, width=width, widths_tried=[width],
                        segmentation=segmented[-1] if segmented else None)
+
+
+def _fit_note(fit: dict[str, Any]) -> str:
+    """What ``placement = "fit"`` did (fabkit.strips.fit), in mm."""
+    from fabkit.strips.fit import DEVIATION_SLACK
+    a, b = fit["figures"]["start"], fit["figures"]["fitted"]
+    figs = ", ".join(f"{name} {a[k]:.3g} → {b[k]:.3g} mm" for name, k in (
+        ("largest deviation", "deviation_max"), ("gap", "max_gap"),
+        ("overlap", "max_overlap")))
+    if fit["taken"]:
+        return f"placement fit: the panels fitted to the surface together ({figs})"
+    return (f"placement fit: not taken, the secant panels are kept (fitted: {figs}; the fit "
+            f"is taken when it lowers these together and the deviation rises by at most "
+            f"{100 * DEVIATION_SLACK:.3g} %)")

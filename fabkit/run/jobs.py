@@ -123,9 +123,10 @@ class PatternSpec(_Strict):
 
 class PanelSpec(_Strict):
     method: Literal["binormal", "tangent-developable"] = "binormal"
-    #: tangent-developable panels touching the surface along their curve, or offset to
-    #: cut it (about half the deviation, fabkit.strips.placement)
-    placement: Literal["tangent", "secant"] = "tangent"
+    #: tangent-developable panels touching the surface along their curve, offset to
+    #: cut it (about half the deviation, fabkit.strips.placement), or that offset and
+    #: then all panels fitted to the surface together (fabkit.strips.fit)
+    placement: Literal["tangent", "secant", "fit"] = "tangent"
     material: str = "plywood"
     thickness: Length = 6.0
     width_from_material: bool = False

@@ -56,6 +56,15 @@ def _distances(surface: Surface, strip: Strip) -> tuple[NDArray[np.float64],
     (p, 3) offsets from the closest points."""
     f = ACROSS[None, :, None]
     pts = (strip.left[:, None, :] * (1 - f) + strip.right[:, None, :] * f).reshape(-1, 3)
+    d, over, side, off, _ = _located(surface, pts)
+    return d, over, side, off
+
+
+def _located(surface: Surface, pts: NDArray[np.float64]
+             ) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.float64],
+                        NDArray[np.float64], NDArray[np.float64]]:
+    """What :func:`_distances` gives for any points, and the unit normals of the faces
+    their closest points lie on."""
     loc = surface.locate(pts)
     d = np.asarray(loc.distance)
     off = pts - np.asarray(loc.points)
@@ -71,7 +80,7 @@ def _distances(surface: Surface, strip: Strip) -> tuple[NDArray[np.float64],
         on_edge |= (w[:, k] <= tiny) & fb[:, a] & fb[:, b]
         on_edge |= (w[:, k] >= 1 - tiny) & fb[:, k]  # at a boundary vertex
     over = on_edge & (side > 1e-6 * float(surface.diagonal))
-    return d, over, side, off
+    return d, over, side, off, n
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,7 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["PLACEMENTS", "developable_normals", "offset_vectors", "secant_offset"]
 
 #: Placements of :func:`fabkit.strips.tangent_developable` (``placement=``).
-PLACEMENTS = ("tangent", "secant")
+PLACEMENTS = ("tangent", "secant", "fit")
 
 
 def developable_normals(center: NDArray[np.float64], rulings: NDArray[np.float64],

@@ -60,12 +60,22 @@ def _point_polyline(X: NDArray[np.float64], P: NDArray[np.float64],
                     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
     """Closest points on a polyline: ``q`` (n, 3), unit segment direction (n, 3), and
     whether ``q`` is inside its segment (not at a polyline vertex)."""
+    j, sj = _segment_of(X, P)
+    d = np.diff(P, axis=0)
+    q = P[:-1][j] + sj[:, None] * d[j]
+    t = d[j] / np.sqrt(np.maximum(_dot(d[j], d[j]), 1e-300))[:, None]
+    return q, t, (sj > 0.0) & (sj < 1.0)
+
+
+def _segment_of(X: NDArray[np.float64], P: NDArray[np.float64]
+                ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """Where the closest points of ``X`` on the polyline ``P`` are: segment index ``j``
+    (n,) and parameter ``s`` in [0, 1] on it (the point ``(1 − s) P[j] + s P[j+1]``)."""
     p0, d = P[:-1], np.diff(P, axis=0)
     m = len(d)
     cc = np.maximum(_dot(d, d), 1e-300)
-    q = np.empty_like(X)
-    t = np.empty_like(X)
-    inside = np.empty(len(X), bool)
+    js = np.empty(len(X), np.int64)
+    ss = np.empty(len(X))
     chunk = max(1, 2_000_000 // max(m, 1))
     for s0 in range(0, len(X), chunk):
         x = X[s0:s0 + chunk]
@@ -73,12 +83,9 @@ def _point_polyline(X: NDArray[np.float64], P: NDArray[np.float64],
         s = np.clip(np.einsum("nmj,mj->nm", w, d) / cc[None], 0.0, 1.0)
         g = w - s[..., None] * d[None]
         j = np.argmin(np.einsum("nmj,nmj->nm", g, g), axis=1)
-        n = np.arange(len(j))
-        sj = s[n, j]
-        q[s0:s0 + chunk] = p0[j] + sj[:, None] * d[j]
-        t[s0:s0 + chunk] = d[j] / np.sqrt(cc[j])[:, None]
-        inside[s0:s0 + chunk] = (sj > 0.0) & (sj < 1.0)
-    return q, t, inside
+        js[s0:s0 + chunk] = j
+        ss[s0:s0 + chunk] = s[np.arange(len(j)), j]
+    return js, ss
 
 
 def _side_of(p: NDArray[np.float64], B: NDArray[np.float64], P: NDArray[np.float64],

@@ -25,6 +25,7 @@ from fabkit.strips.conjugate import (
     discrete_developable,
     smooth_conjugate,
 )
+from fabkit.strips.fit import fit_panels
 from fabkit.strips.placement import PLACEMENTS, offset_vectors, secant_offset
 from fabkit.strips.polyline import (
     _alongside,
@@ -191,13 +192,18 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
         With ``conjugate="smooth"``: hold the panel's centre line to Φ over this many
         kernel widths (:func:`smooth_conjugate`); default None, the zero-mean integral
         of the polyline's slope, which drifts off Φ by centimetres on long curves.
-    placement : {"tangent", "secant"}
+    placement : {"tangent", "secant", "fit"}
         ``"tangent"`` (default): the panel touches Φ along its curve (the paper's Ψ_i);
         ``"secant"``: each panel is offset along its own normals by the midpoint of its
         signed distances to Φ (before step 4's joint trim, which then trims the offset
         rulings), so it cuts Φ and its largest deviation is about halved; an offset
-        developable is developable (:mod:`fabkit.strips.placement`). ``meta["placement"]``
-        holds the offset (model units, along the panel normal).
+        developable is developable (:mod:`fabkit.strips.placement`); ``"fit"``: the
+        secant panels' trim points then fitted to Φ all together, free in space
+        (:mod:`fabkit.strips.fit`: on Φ, developable as measured, facing edges meeting,
+        over their seam curves, not folding; the largest deviation 5-15 % below the
+        secant's on real meshes, gaps about halved, 0.1-0.3 s more per panel).
+        ``meta["placement"]`` holds the offset (model units, along the panel normal)
+        and, for ``"fit"``, the fit's report.
     rows : sequence of sequences of int, optional
         The curves' indices by row across the pattern, when a row holds several curves
         (a level set of the evolution in several components, regions filled after it:
@@ -292,7 +298,7 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
             kind="curves")
     if gaps == "cut":
         _warn_uncovered(cs, [i for r in by_row[::2] for i in r], out, thr, surface.units)
-    secant = placement == "secant"
+    secant = placement in ("secant", "fit")
     if mode == "trim":
         offsets = [0.0] * len(out)
         if secant:                  # offset the rulings first: the joint trim trims those
@@ -307,14 +313,38 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
         out = [_retrimmed(surface, st, pl, v, report) for st, pl, v in zip(out, plans, trims)]
         for st, d in zip(out, offsets):
             st.meta["placement"] = {"kind": placement, "offset": d}
+        if placement == "fit":
+            out = _fitted(surface, out, cs, k_ref)
     else:
         out = [_offset(surface, st) if secant else st for st in out]
         for st in out:
             st.meta.setdefault("placement", {"kind": placement, "offset": 0.0})
+        if placement == "fit":
+            for st in out:
+                st.meta["placement"]["kind"] = "fit"
+            out = _fitted(surface, out, cs, k_ref)
     for st in out:
         st.meta.pop("_has", None)
         st.meta.pop("_nb", None)
     return out
+
+
+def _fitted(surface: Surface, out: list[Strip], cs: list[Any], k_ref: float) -> list[Strip]:
+    """The secant panels fitted to Φ together (:func:`fabkit.strips.fit.fit_panels`), with
+    the fit's report in ``meta["placement"]["fit"]`` and ``developability`` / ``fit``
+    after it."""
+    fitted, report = fit_panels(surface, out, cs, k_ref)
+    for st in fitted:
+        meta = st.meta
+        meta["placement"] = {**meta["placement"], "fit": report}
+        Ka = np.abs(st.gaussian_extreme())
+        if isinstance(meta.get("developability"), dict):
+            meta["developability"] = {**meta["developability"], "after": {
+                "abs_gaussian_max": float(Ka.max()), "abs_gaussian_mean": float(Ka.mean())}}
+        if isinstance(meta.get("fit"), dict) and isinstance(meta["fit"].get("after"), dict):
+            meta["fit"] = {**meta["fit"], "after": {**meta["fit"]["after"],
+                                                    "deviation_max": meta["deviation_max"]}}
+    return fitted
 
 
 def _offset(surface: Surface, st: Strip) -> Strip:
