@@ -216,7 +216,14 @@ def test_tangent_developables_on_a_negatively_curved_real_shell(tmp_path, capsys
     assert rep["summary"]["panel_method"] == "tangent-developable"
     ev = rep["evaluation"]
     assert ev["max_gap"] <= 0.1 * 200.0 and ev["max_overlap"] <= 0.1 * 200.0
-    assert ev["abs_gaussian_max"] <= 1e-6 * 1e-3         # developable (|K| in 1/mm²)
+    tdev = [p for p in rep["panels"] if p["method"] == "tangent-developable"]
+    fills = [p for p in rep["panels"] if p.get("fill")]
+    assert tdev and len(tdev) + len(fills) == len(rep["panels"])
+    # the tangent panels developable (|K| in 1/mm²); the stretches where their rulings
+    # run near-asymptotic filled with binormal panels (2 here, 0.2 m of curve), noted
+    assert max(p["abs_gaussian_max"] for p in tdev) <= 1e-6 * 1e-3
+    assert all(p["method"] == "binormal" for p in fills)
+    assert fills and any("binormal panel(s)" in n for n in rep["notes"])
     widths = np.array([p["width"] for p in rep["panels"]])
     assert 0.7 * 200.0 <= np.median(widths) <= 1.3 * 200.0
     assert rep["coverage"]["panel_coverage"] >= 0.75

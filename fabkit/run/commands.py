@@ -159,7 +159,7 @@ def _panels_job(args: argparse.Namespace) -> Any:
     doc = {"name": _safe_name(Path(args.mesh).stem, "panels"), "kind": "panels",
            "units": args.units, "input": src, "pattern": pattern,
            "panels": {"method": args.method, "placement": args.placement,
-                      "material": args.material,
+                      "fill": args.fill, "material": args.material,
                       "thickness": parse_length(args.thickness, "--thickness"),
                       "allow_inadmissible": args.allow_inadmissible},
            "sheet": sheet, "outputs": _outputs(args)}
@@ -430,6 +430,11 @@ def register(sub: Any, common: Callable[..., None]) -> None:
                    help="tangent-developable panels: touching the surface along their "
                         "curve, offset to cut it (about half the deviation), or fit: "
                         "secant, then all panels fitted to the surface together "
+                        "(default: %(default)s)")
+    p.add_argument("--fill", choices=["binormal", "none"], default="binormal",
+                   help="tangent-developable panels: stretches of their curves where the "
+                        "conjugate rulings run near-asymptotic get binormal panels (checked "
+                        "by §4; ones the material does not take are left out), or stay bare "
                         "(default: %(default)s)")
     p.add_argument("--pattern", choices=["evolution", "parallel-transport", "level-set",
                                          "segmented"],

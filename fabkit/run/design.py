@@ -235,12 +235,23 @@ def _design_at(job: Job, model: Any, surface: Any, width: float,
                                f"more than {job.pattern.max_curves}; use a larger width")
     dropped: list[dict[str, Any]] = []
     with st("strips"):
-        kw = ({"placement": job.panels.placement}
+        kw = ({"placement": job.panels.placement,
+               "fill": None if job.panels.fill == "none" else job.panels.fill}
               if job.panels.method == "tangent-developable" else {})
         raw = strips_from_pattern(surface, pat, width, method=job.panels.method, **kw)
         fit = raw[0].meta.get("placement", {}).get("fit") if raw else None
         if fit:
             notes.append(_fit_note(fit))
+        filled = [p for p in raw if p.meta.get("fill")]
+        if filled:
+            length = sum(float(np.sum(np.linalg.norm(np.diff(p.center, axis=0), axis=1)))
+                         for p in filled)
+            notes.append(f"{len(filled)} binormal panel(s) ({length / 1000:.3g} m of curve) "
+                         "fill the stretches where the conjugate rulings of the "
+                         "tangent-developable panels run near-asymptotic or fold "
+                         f"({', '.join(p.id for p in filled[:8])}"
+                         f"{' …' if len(filled) > 8 else ''}); panels.fill = 'none' "
+                         "leaves them bare")
         if job.panels.method == "binormal":
             # filler curves of the coverage continuation carry their own (narrower) width
             from fabkit.strips import binormal

@@ -127,6 +127,9 @@ class PanelSpec(_Strict):
     #: cut it (about half the deviation, fabkit.strips.placement), or that offset and
     #: then all panels fitted to the surface together (fabkit.strips.fit)
     placement: Literal["tangent", "secant", "fit"] = "tangent"
+    #: tangent-developable panels: the stretches of their curves the method leaves bare
+    #: (near-asymptotic rulings) get binormal panels (fabkit.strips.tangent, fill=), or not
+    fill: Literal["binormal", "none"] = "binormal"
     material: str = "plywood"
     thickness: Length = 6.0
     width_from_material: bool = False

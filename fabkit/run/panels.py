@@ -33,10 +33,10 @@ def run_panels(job: Any, od: Any, stage: Any) -> tuple[dict[str, Any], list[Any]
     material = get_material(job.panels.material)
     design = design_panels(job, stage)
     surface, strips, width = design.surface, design.strips, design.width
+    with stage("admissibility"):
+        table, strips = _admissibility(strips, material, job, width, design.dropped)
     with stage("evaluate"):
         ev = evaluate(strips, surface)
-    with stage("admissibility"):
-        table = _admissibility(strips, material, job, width)
     with stage("unfold"):
         flats, strips = _unfold(strips, material, job, design.dropped)
     with stage("marks"):
@@ -58,10 +58,30 @@ def run_panels(job: Any, od: Any, stage: Any) -> tuple[dict[str, Any], list[Any]
     return report, images
 
 
-def _admissibility(strips: list[Any], material: Any, job: Any, width: float) -> Any:
-    """Paper 1 §4 per panel; inadmissible panels stop the job unless allowed."""
+def _admissibility(strips: list[Any], material: Any, job: Any, width: float,
+                   dropped: list[dict[str, Any]]) -> tuple[Any, list[Any]]:
+    """Paper 1 §4 per panel; inadmissible panels stop the job unless allowed, but a
+    binormal panel filling a bare stretch of tangent developables (``meta["fill"]``)
+    that the material does not take is left out (added to ``dropped``, the job goes
+    on); (the table, the strips kept)."""
     from fabkit.strips.mechanics import admissibility_table
+    from fabkit.strips.trim import strip_area
     table = admissibility_table(strips, material, thickness=job.panels.thickness, units="mm")
+    rows = table.to_dict()["rows"]
+    fills = {s.id for s in strips if s.meta.get("fill")}
+    out = [r for r in rows if not r.get("admissible", True)
+           and str(r.get("id", r.get("panel"))) in fills]
+    if out and not job.panels.allow_inadmissible:
+        gone = {str(r.get("id", r.get("panel"))) for r in out}
+        for s in strips:
+            if s.id in gone:
+                dropped.append({"id": s.id, "action": "left out", "into": None,
+                                "reason": f"binormal fill panel not admissible in "
+                                          f"{material.name} {job.panels.thickness:g} mm "
+                                          "thick (paper 1 §4)", "area": strip_area(s)})
+        strips = [s for s in strips if s.id not in gone]
+        table = admissibility_table(strips, material, thickness=job.panels.thickness,
+                                    units="mm")
     bad = [r for r in table.to_dict()["rows"] if not r.get("admissible", True)]
     if bad and not job.panels.allow_inadmissible:
         ids = [str(r.get("id", r.get("panel"))) for r in bad]
@@ -71,7 +91,7 @@ def _admissibility(strips: list[Any], material: Any, job: Any, width: float) -> 
             f"{', '.join(ids[:10])}; use a smaller pattern.width, thinner panels, set "
             "panels.width_from_material = true, or panels.allow_inadmissible = true "
             "to write them anyway", ids=ids, kind="panels")
-    return table
+    return table, strips
 
 
 def _unfold(strips: list[Any], material: Any, job: Any, dropped: list[dict[str, Any]]
@@ -208,7 +228,7 @@ def _panel_rows(strips: list[Any], flats: list[Any], table: Any
     checks = {r.id: r.check for r in table.rows if r.check is not None}
     rows = []
     for strip in strips:
-        row = {"id": strip.id, "rulings": len(strip),
+        row = {"id": strip.id, "method": strip.method, "rulings": len(strip),
                "width": float(np.median(strip.widths)),
                "length": float(np.sum(np.linalg.norm(np.diff(strip.center, axis=0), axis=1))),
                "abs_gaussian_max": strip.meta.get("abs_gaussian_max"),
@@ -216,6 +236,8 @@ def _panel_rows(strips: list[Any], flats: list[Any], table: Any
                "max_strain": strain.get(strip.id)}
         if "snap_max" in strip.meta:
             row["snap_max"] = strip.meta["snap_max"]
+        if strip.meta.get("fill"):
+            row["fill"] = strip.meta["fill"]
         chk = checks.get(strip.id)
         if chk is not None:  # in-plane (strong-axis) bending of the centre line
             row["geodesic_curvature_max"] = chk.geodesic_curvature

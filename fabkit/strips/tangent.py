@@ -28,17 +28,22 @@ from fabkit.strips.conjugate import (
 from fabkit.strips.fit import fit_panels
 from fabkit.strips.placement import PLACEMENTS, offset_vectors, secant_offset
 from fabkit.strips.polyline import (
-    _alongside,
     _fill,
-    _line_polyline,
     _param,
     _point_polyline,
-    _side_of,
 )
 from fabkit.strips.sampling import MAX_AUTO_RULINGS, _curves_of, _pieces, resample_for_panels
 from fabkit.strips.strip import (
     Strip,
     _deviation,
+)
+from fabkit.strips.tangent_trim import CLIP_UNREACHED as CLIP_UNREACHED
+from fabkit.strips.tangent_trim import FILL_MIN as FILL_MIN
+from fabkit.strips.tangent_trim import (
+    _binormal_fills,
+    _seam_curves,
+    _sub_curve,
+    _trim,
 )
 from fabkit.strips.trim_opt import TrimPlan, _TrimProblem, optimise_trims
 
@@ -58,6 +63,9 @@ OPTIMIZE = ("trim", "free")
 #: What :func:`tangent_developable` does where rulings had to be deleted.
 GAPS = ("cut", "fill")
 
+#: What :func:`tangent_developable` puts where ``gaps="cut"`` leaves an even curve bare.
+FILLS = (None, "binormal")
+
 #: Fewest rulings of a panel cut out of a longer one (``gaps="cut"``; second-order
 #: differences need three, and a piece of 3-4 rulings at a hole was all folding on a roof).
 MIN_PIECE_RULINGS = 5
@@ -67,10 +75,6 @@ MIN_PIECE_RULINGS = 5
 #: its largest κ²) after :func:`discrete_developable` are cut out too (a tenth of issue
 #: 19's goal of 1e-6).
 UNRESOLVED_K = 1e-7
-
-#: A ruling that reaches no seam curve is trimmed no farther than this times
-#: max(width/2, the seam's median distance) (step 3, :func:`_trim`).
-CLIP_UNREACHED = 1.5
 
 #: Under ``gaps="cut"``, a RuntimeWarning names the curves when more than this share
 #: of the even curves' length (the goals' 1 % of issue 19) is left without panel.
@@ -93,7 +97,7 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
                         max_nfev: int = 50, spacing: float | str | None = "auto",
                         split_at_breakpoints: bool = True, gaps: str = "cut",
                         anchor: float | None = None, placement: str = "tangent",
-                        rows: Any = None) -> list[Strip]:
+                        rows: Any = None, fill: str | None = None) -> list[Strip]:
     """Developable panels circumscribed to Φ along the even geodesics (paper 1, §3.1).
 
     The four steps of the paper, for each geodesic ``s_i`` with even ``i``:
@@ -212,6 +216,19 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
         beside it that runs alongside the curve on that side. Default: one curve per
         row, in the order given.
 
+    fill : {None, "binormal"}
+        With ``gaps="cut"``: ``"binormal"`` gives each stretch of an even curve left
+        without panel (near-asymptotic or folding rulings, a whole curve where all are)
+        a binormal panel (:func:`fabkit.strips.binormal`, paper 1 §3.2) whose rulings
+        reach the seam curves as the tangent pieces' do (``width/2`` on a side without
+        one), one sample into the tangent pieces on either side so they meet; none on stretches
+        shorter than :data:`FILL_MIN` × ``width``), after the others
+        (``meta["fill"] = "binormal"``, its ``span`` in arc length of the guiding
+        curve of ``guide_length``); not
+        developable (K = −τ_g², as large as Φ's |K| along an asymptotic direction): §4
+        decides whether the material takes it. Needs ``width``. None (default): the
+        stretches stay bare (a RuntimeWarning names them).
+
     Returns
     -------
     list of Strip
@@ -268,6 +285,11 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
     if placement not in PLACEMENTS:
         raise InvalidInput(f"placement must be one of {', '.join(PLACEMENTS)}, got "
                            f"{placement!r}")
+    if fill not in FILLS:
+        raise InvalidInput(f"fill must be None or 'binormal', got {fill!r}")
+    if fill is not None and (gaps != "cut" or w is None):
+        raise InvalidInput("fill='binormal' fills the stretches gaps='cut' leaves bare, at "
+                           "the panel width: pass gaps='cut' and width=...")
     # |K| scale of the cut (UNRESOLVED_K): the surface's |K|max, for a (nearly)
     # developable Φ 1 % of its largest κ² (1/R² for a cylinder of radius R)
     cv = surface.curvature(estimator="jet")
@@ -277,18 +299,26 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
     by_row = _check_rows(rows, len(cs))
     out: list[Strip] = []
     plans: list[TrimPlan] = []
+    fills: list[Strip] = []
     for ri, i, cand in _panel_curves(by_row):
         pieces = _pieces(cs[i]) if split_at_breakpoints else [cs[i]]
         for j, piece in enumerate(pieces):
             hp = max(h, piece.length / MAX_AUTO_RULINGS) if (h is not None and auto) else h
             guide = resample_for_panels(surface, piece, hp) if hp is not None else piece
-            for st, plan in _tangent_developable_one(surface, cs, i, guide, w, thr, conjugate,
-                                                     mode, wts, nfev, len(out), gaps, k_ref,
-                                                     anchor, cand if rows is not None else None):
+            got = _tangent_developable_one(surface, cs, i, guide, w, thr, conjugate, mode, wts,
+                                           nfev, len(out), gaps, k_ref, anchor,
+                                           cand if rows is not None else None)
+            for st, plan in got:
                 st.meta["row"] = ri
                 st.meta["piece"] = j
                 out.append(st)
                 plans.append(plan)
+            if fill == "binormal" and w is not None:
+                fills.extend(_binormal_fills(surface, cs, cand if rows is not None else None,
+                                             guide, [st for st, _ in got], w,
+                                             {"curve_index": i, "row": ri, "piece": j}))
+    if not out and fills:           # every even curve bare: binormal panels only
+        return [replace(st, id=f"S{q}") for q, st in enumerate(fills)]
     if not out:
         raise GeometryError(
             f"no tangent-developable panel: along all {sum(len(r) for r in by_row[::2])} "
@@ -296,7 +326,7 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
             f"conjugate to the tangent lie within {math.degrees(thr):.3g}° of it (near-asymptotic "
             "directions) or fold; use method 'binormal', a smaller threshold, or gaps='fill'",
             kind="curves")
-    if gaps == "cut":
+    if gaps == "cut" and fill is None:
         _warn_uncovered(cs, [i for r in by_row[::2] for i in r], out, thr, surface.units)
     secant = placement in ("secant", "fit")
     if mode == "trim":
@@ -326,7 +356,7 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
     for st in out:
         st.meta.pop("_has", None)
         st.meta.pop("_nb", None)
-    return out
+    return out + [replace(st, id=f"S{len(out) + q}") for q, st in enumerate(fills)]
 
 
 def _fitted(surface: Surface, out: list[Strip], cs: list[Any], k_ref: float) -> list[Strip]:
@@ -454,31 +484,7 @@ def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: Sur
     keep = defined & (enclosed >= thr)
     n_threshold = int((~keep).sum())
     # step 3: trim at the neighbours
-    sides: dict[float, int] = {}
-    spacing: dict[float, float] = {}
-    dropped = None
-    if candidates is not None:       # rows: the nearest curve alongside on each side
-        for j in candidates:
-            sign, h, along = _alongside(p, B, np.asarray(cs[j].points))
-            if along and (sign not in sides or h < spacing[sign]):
-                sides[sign], spacing[sign] = j, h
-    else:                            # the curves before and after it in the list
-        for j in (i - 1, i + 1):
-            if 0 <= j < len(cs):
-                sign, h = _side_of(p, B, np.asarray(cs[j].points))
-                if sign in sides:
-                    # Both neighbours on one side (curves out of order, or crossing curves of
-                    # a pattern on a doubly curved surface): the nearer one trims that side,
-                    # the other side is trimmed as if it had no neighbour.
-                    far = j if h >= spacing[sign] else sides[sign]
-                    warnings.warn(
-                        f"curves {sides[sign]} and {j}, both neighbours of curve {i}, lie on the "
-                        f"same side of it; its panel ignores curve {far} (give the curves in order "
-                        "across the pattern)", RuntimeWarning, stacklevel=4)
-                    dropped = far
-                    if far == j:
-                        continue
-                sides[sign], spacing[sign] = j, h
+    sides, spacing, dropped = _seam_curves(cs, i, p, B, candidates)
     if len(sides) == 1 and width is None and dropped is not None:
         raise GeometryError(
             f"curve {i}: both neighbours lie on the same side of it and no width was given "
@@ -578,16 +584,6 @@ def _runs(keep: NDArray[np.bool_], shortest: int) -> list[tuple[int, int]]:
     d = np.diff(np.concatenate([[0], keep.astype(np.int8), [0]]))
     starts, stops = np.nonzero(d == 1)[0], np.nonzero(d == -1)[0]
     return [(int(a), int(b)) for a, b in zip(starts, stops) if b - a >= shortest]
-
-
-def _sub_curve(curve: SurfaceCurve, a: int, b: int) -> Any:
-    """Samples ``a:b`` of the guiding curve (it has one sample per ruling)."""
-    from fabkit.geometry.curves import SurfaceCurve as _SC
-    bp = np.asarray(curve.breakpoints)
-    bp = bp[(bp > a) & (bp < b - 1)] - a
-    return _SC(curve.points[a:b], curve.faces[a:b], curve.barycentric[a:b],
-               curve.tangents[a:b], curve.normals[a:b], curve.hit_boundary, bp,
-               dict(curve.meta))
 
 
 def _panel(surface: Surface, sid: str, curve: SurfaceCurve, p: NDArray[np.float64],
@@ -698,56 +694,6 @@ def _limit_turning(s: NDArray[np.float64], theta: NDArray[np.float64],
         sn = max(math.sin(th[i + 1]), 1e-6) * ds[i]
         th[i] = min(max(th[i], th[i + 1] - up[i + 1] * sn), th[i + 1] + dn[i + 1] * sn)
     return np.clip(th, 1e-3, np.pi - 1e-3)
-
-
-def _trim(p: NDArray[np.float64], r: NDArray[np.float64], s: NDArray[np.float64],
-          cs: list[Any], sides: dict[float, int], spacing: dict[float, float],
-          width: float | None, thr: float, i: int, clip: bool = True,
-          ) -> tuple[dict[float, NDArray[np.float64]], dict[float, NDArray[np.bool_]],
-                     dict[float, str]]:
-    """Step 3: ruling parameters ``v`` of the trim points on the left (+1) and right (−1).
-
-    At the point of each ruling closest to the neighbour geodesic on that side; where a
-    ruling does not reach it (beyond its ends, or passing far from it) ``v`` is
-    interpolated along the curve; a side without neighbour is trimmed at ``width/2`` or
-    mirrors the other side.
-    """
-    k = len(p)
-    v: dict[float, NDArray[np.float64]] = {}
-    has: dict[float, NDArray[np.bool_]] = {}
-    trim: dict[float, str] = {}
-    for sign in (1.0, -1.0):
-        if sign in sides:
-            P = np.asarray(cs[sides[sign]].points, dtype=np.float64)
-            vmax = 2.0 * spacing[sign] / math.sin(thr) + 1e-12
-            vv, dist, at_end = _line_polyline(p, r, P, sign, vmax)
-            ok = np.isfinite(dist) & (dist <= 0.5 * np.abs(vv)) \
-                & ~(at_end & (dist > 1e-3 * np.abs(vv)))
-            if ok.any():
-                v[sign], has[sign], trim[sign] = _fill(s, vv, ok), ok, "neighbour"
-                if clip and width is not None:
-                    # (not under gaps="fill": its interpolated fans must span the holes,
-                    # clipped they left gaps of half the width on the roof)
-                    # a ruling that does not reach the seam curve (beyond its end, or
-                    # passing far from it) is trimmed no farther than CLIP_UNREACHED ×
-                    # the seam's median distance or half the width: holding on the
-                    # nearest seam trim ran an edge of a 7 m wide panel end 3 m into the
-                    # next panel (2.4 m overlap on libigl's roof at a 10° threshold); a
-                    # factor 1 also shortened ordinary rulings (gaps 2.1 → 2.9 % at 0.8 m)
-                    lim = CLIP_UNREACHED * max(0.5 * width, spacing[sign])
-                    v[sign][~ok] = sign * np.minimum(np.abs(v[sign][~ok]), lim)
-                continue
-        has[sign] = np.zeros(k, bool)
-        if width is not None:
-            v[sign], trim[sign] = np.full(k, sign * 0.5 * width), "width"
-    for sign in (1.0, -1.0):
-        if sign not in v:
-            if -sign not in v:
-                raise GeometryError(f"curve {i}: no neighbour geodesic is reached by the rulings "
-                                    "and no width was given; pass width=...", ids=[i],
-                                    kind="curves")
-            v[sign], trim[sign] = -v[-sign], "mirror"
-    return v, has, trim
 
 
 def _nbr_dist(A: NDArray[np.float64], B: NDArray[np.float64],

@@ -312,7 +312,8 @@ def _extend(surface: Surface, strip: Strip, length: float, at_end: bool) -> Stri
         joined = reverse_curve(surface, joined)
     width = float(strip.meta.get("width", np.median(strip.widths)))
     out = binormal(surface, joined, width, id=strip.id)
-    out.meta.update({k: v for k, v in strip.meta.items() if k in ("curve_index", "piece")})
+    out.meta.update({k: v for k, v in strip.meta.items()
+                     if k in ("curve_index", "piece", "row", "neighbours", "fill")})
     clipped, _ = clip_to_boundary(out, surface)
     return clipped
 

@@ -1,0 +1,132 @@
+"""Binormal panels over the stretches tangent developables leave bare (issue 19).
+
+Where the rulings conjugate to a curve's tangent run near-asymptotic (within the
+threshold of the tangent) or fold, ``gaps="cut"`` ends the panel and leaves the band
+bare; ``fill="binormal"`` gives each such stretch a binormal panel (paper 1 §3.2). On
+the igloo (a real shell of mostly positive K, metres) at 300 mm 17.7 % of the even
+curves' length was bare (measured)."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fabkit import patterns
+from fabkit import strips as S
+from fabkit.errors import InvalidInput
+from fabkit.geometry.surface import Surface
+
+IGLOO = Path(__file__).parent / "data" / "meshes" / "igloo.obj"
+W = 0.3
+
+
+@pytest.fixture(scope="module")
+def igloo():
+    s = Surface.load(IGLOO, units="m")
+    pat = patterns.evolve(s, width=W / 2)
+    runs = {}
+    for fill in (None, "binormal"):
+        with warnings.catch_warnings(record=True) as got:
+            warnings.simplefilter("always")
+            td = S.strips_from_pattern(s, pat, W, method="tangent-developable", fill=fill)
+        runs[fill] = (td, [str(x.message) for x in got])
+    return s, pat, runs
+
+
+def test_fill_covers_every_bare_stretch_of_the_even_curves(igloo):
+    _, _, runs = igloo
+    bare, msgs = runs[None]
+    td, msgs_fill = runs["binormal"]
+    assert any("has no panel" in m for m in msgs)           # bare without the fill
+    assert not any("has no panel" in m for m in msgs_fill)
+    fills = [t for t in td if t.meta.get("fill")]
+    tan = [t for t in td if not t.meta.get("fill")]
+    assert fills and [t.id for t in td] == [f"S{i}" for i in range(len(td))]
+    assert [t.id for t in tan] == [t.id for t in bare]      # the tangent panels unchanged
+    assert td.index(fills[0]) == len(tan)                   # fills come after them
+    wt = float(np.median(np.concatenate([t.widths for t in tan])))
+    at_seam = [t.meta["trim"][side] == "neighbour" for t in fills
+               for side in ("left", "right") if t.meta["neighbours"][side] is not None]
+    assert sum(at_seam) >= 0.75 * len(at_seam)          # 12 of 13 measured
+    for t in fills:
+        assert t.method == "binormal" and t.meta["fill"] == "binormal"
+        # trimmed at the seam curves as the tangent pieces are: about as wide
+        assert np.median(t.widths) == pytest.approx(wt, rel=0.15)
+        # a binormal panel twists as the curve's geodesic torsion says: K ≤ 0, not 0
+        assert float(np.max(t.gaussian_curvature())) <= 0.0
+    # per guiding curve, the tangent pieces and the fills together span it end to end
+    spans: dict[tuple[int, int], list[tuple[float, float]]] = {}
+    length: dict[tuple[int, int], float] = {}
+    for t in td:
+        key = (t.meta["curve_index"], t.meta["piece"])
+        if t.meta.get("fill"):
+            spans.setdefault(key, []).append(t.meta["span"])
+            length[key] = t.meta["guide_length"]
+        else:
+            cut = t.meta["cut"]
+            spans.setdefault(key, []).append(cut["spans"][cut["index"]])
+            length[key] = cut["curve_length"]
+    for key, sp in spans.items():
+        if not any(t.meta.get("fill") and (t.meta["curve_index"], t.meta["piece"]) == key
+                   for t in fills):
+            continue
+        sp.sort()
+        reach, holes = 0.0, 0.0
+        for a, b in sp:
+            holes += max(a - reach, 0.0)
+            reach = max(reach, b)
+        holes += max(length[key] - reach, 0.0)
+        # what is left is shorter than a quarter width (FILL_MIN) or one sample
+        assert holes <= 0.25 * W + 0.05 * W, key
+
+
+def test_fill_needs_cut_gaps_and_a_width(igloo):
+    s, pat, _ = igloo
+    cs = pat.curves[:3]
+    with pytest.raises(InvalidInput, match="fill must be None or 'binormal'"):
+        S.tangent_developable(s, cs, width=W, fill="tangent")
+    with pytest.raises(InvalidInput, match="gaps='cut' and width"):
+        S.tangent_developable(s, cs, width=W, fill="binormal", gaps="fill")
+    with pytest.raises(InvalidInput, match="gaps='cut' and width"):
+        S.tangent_developable(s, cs, fill="binormal")
+
+
+def _panel(twist: float, fill: bool, sid: str):
+    """A 1 m long, 100 mm wide panel along x (mm): flat, or a helicoid whose rulings
+    turn ``twist`` rad/mm (K = −twist² at the centre line)."""
+    from fabkit.strips.strip import Strip
+
+    x = np.linspace(0.0, 1000.0, 41)
+    c = np.stack([x, 0 * x, 0 * x], 1)
+    r = np.stack([0 * x, np.cos(twist * x), np.sin(twist * x)], 1)
+    n = np.cross([1.0, 0.0, 0.0], r)
+    st = Strip(c, c + 50.0 * r, c - 50.0 * r, n, id=sid,
+               method="binormal" if fill else "tangent-developable",
+               meta={"fill": "binormal"} if fill else {})
+    return st
+
+
+def test_a_fill_the_material_does_not_take_is_left_out_not_fatal():
+    """§4 in a run: a binormal fill whose twist the plywood does not take is left out
+    (listed in dropped with the reason), the job goes on; the same twist on a panel of
+    the method itself stops the job with the admissibility error."""
+    from types import SimpleNamespace
+
+    from fabkit.errors import NotAdmissible
+    from fabkit.run.panels import _admissibility
+    from fabkit.strips.mechanics import get_material
+
+    mat = get_material("plywood")
+    job = SimpleNamespace(panels=SimpleNamespace(thickness=6.0, allow_inadmissible=False))
+    flat, twisted = _panel(0.0, False, "S0"), _panel(1 / 150.0, True, "S1")
+    dropped: list = []
+    table, kept = _admissibility([flat, twisted], mat, job, 100.0, dropped)
+    assert [s.id for s in kept] == ["S0"]
+    assert [d["id"] for d in dropped] == ["S1"]
+    assert "binormal fill panel not admissible" in dropped[0]["reason"]
+    assert [r["id"] for r in table.to_dict()["rows"]] == ["S0"]
+    with pytest.raises(NotAdmissible, match="not admissible"):
+        _admissibility([flat, _panel(1 / 150.0, False, "S1")], mat, job, 100.0, [])
