@@ -443,8 +443,9 @@ def _warn_uncovered(cs: list[Any], even: list[int], out: list[Strip], thr: float
         f"curves' length has no panel, so the band around it is bare: along curves {names}"
         f"{more} the conjugate rulings lie within {math.degrees(thr):.3g}° of the tangent "
         "(near-asymptotic) or fold (meta['cut']); neither narrower panels nor a smaller "
-        "threshold close such stretches; use method 'binormal', a pattern running in another "
-        "direction there, or gaps='fill' (not developable there)", RuntimeWarning,
+        "threshold close such stretches; fill='binormal' (CLI --fill binormal) gives them "
+        "binormal panels; or use method 'binormal', a pattern running in another direction "
+        "there, or gaps='fill' (not developable there)", RuntimeWarning,
         stacklevel=3)
 
 
