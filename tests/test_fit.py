@@ -36,6 +36,14 @@ def _k_ref(s):
     return max(float(np.nanmax(np.abs(np.asarray(cv.gaussian)))), 1e-2 * float(kap.max()) ** 2)
 
 
+def _warp(t):
+    """Largest distance of a quad's fourth corner from the plane of the other three."""
+    A, B = t.left, t.right
+    n = np.cross(A[1:] - A[:-1], B[:-1] - A[:-1])
+    h = np.abs(np.einsum("ij,ij->i", B[1:] - A[:-1], n))
+    return float((h / np.maximum(np.linalg.norm(n, axis=1), 1e-300)).max())
+
+
 @pytest.fixture(scope="module")
 def hypar():
     s = Surface.load(HYPAR, units="m")
@@ -71,7 +79,7 @@ def test_fit_on_a_sphere_keeps_the_secant_optimum():
 
 def test_fit_lowers_the_deviation_of_panels_on_the_coarse_rhino_hypar(hypar):
     """The raw export (no refinement): secant panels sit 35.9 mm off its facets at the
-    worst, fitted 24.9 mm (measured); taken, |K| within issue 19's goal, seams within 1 %
+    worst, fitted 26.0 mm (measured); taken, |K| within issue 19's goal, seams within 1 %
     of the width, no ruling folding."""
     s, _, sec, fit = hypar
     es, ef = S.evaluate(sec, s), S.evaluate(fit, s)
@@ -83,6 +91,9 @@ def test_fit_lowers_the_deviation_of_panels_on_the_coarse_rhino_hypar(hypar):
     assert ef.max_gap <= 0.01 and ef.max_overlap <= 0.01        # metres, of 1 m panels
     assert not any(t.singular_rulings().any() for t in fit)
     assert [t.id for t in fit] == [t.id for t in sec]
+    # the quads between rulings stay as planar as the secant panels' (the measured K
+    # alone does not see rulings alternating from one to the next)
+    assert max(_warp(t) for t in fit) <= 2 * max(_warp(t) for t in sec) + 1e-3
     # every block of the problem came down or stayed near its start
     assert rep["cost_end"]["surface"] < rep["cost_start"]["surface"]
 

@@ -17,6 +17,9 @@ residual blocks (lengths relative to the median panel width W):
   of the ruling kept from the start; second-order differences over the arc length of
   d), scaled so that issue 19's goal (|K| = 1e-6 of Φ's |K|max) weighs
   as a deviation of 1 % of W; nonlinear, its banded Jacobian by grouped differences;
+* ``planar`` — each quad between consecutive rulings planar (the distance of its fourth
+  corner from the plane of the other three): the central differences of
+  ``developable`` are blind to rulings that alternate from one to the next;
 * ``regular`` — no ruling crosses its neighbours: the normal part of x_u × x_v stays
   positive out to both ends of each ruling (:data:`REGULAR`); nonlinear too;
 * ``seam`` — facing edges of two panels on the same seam curve meet (panels of two
@@ -38,16 +41,18 @@ and the fit is taken only when it is no worse (:func:`fit_panels`).
 
 A panel whose own largest deviation the fit raised (on libigl's roof the two short,
 4-7 m wide pieces beside a near-asymptotic hole) is put back and held while the others
-fit again. What it does, measured (``benchmarks/bench_tangent.py``, the tests): on a
-coarse mesh (the raw 81-vertex Rhino hypar, 1 m panels) the largest deviation falls
-36 → 26 mm and the largest gap 8.5 → 3.6 mm; on libigl's roof most panels come 15-30 %
-closer to Φ but the largest deviation is the held pieces'; on smooth or refined meshes
-the secant panels, whose rulings are conjugate to the curve, are already near the
-deviation a panel of that width can reach while meeting its neighbours and covering its
-band (a sphere's secant cylinder is the optimum, and stays it), and the fit mostly
-closes seams. Narrower panels shrink the deviation as w² (the fit does not make panels
-narrower: an earlier weighting that let it lowered the deviation by shrinking the
-panels, measured and rejected).
+fit again. What it does, measured (``benchmarks/bench_tangent.py``, the tests; fit /
+secant): on the raw 81-vertex Rhino hypar with its evolution pattern at 1 m the largest
+deviation 36 → 26 mm (the facets of a coarse mesh), overlaps 6.6 → 5.1 mm, gaps the
+same; with a parallel-transport pattern deviation 1.01×, gaps 0.61×, overlaps 0.77×; a
+jittered paraboloid deviation 0.88×, gaps 0.23×, overlaps 0.60×; libigl's roof at
+2.4 m not taken (the fitted seams open to 2 %, overlap 3 % of the width); a sphere's
+secant cylinder, the optimum of its width, not taken either. On smooth meshes the
+secant panels, whose rulings are conjugate to the curve, are near the deviation a
+panel of that width can reach while meeting its neighbours and covering its band;
+narrower panels shrink it as w² (the fit does not make panels narrower or warp their
+quads: an earlier weighting that let it lowered the deviation by shrinking the panels,
+one without ``planar`` by alternating the rulings — measured and rejected).
 """
 
 from __future__ import annotations
@@ -75,7 +80,10 @@ __all__ = ["FIT_WEIGHTS", "fit_panels"]
 
 #: Weights of the residual blocks of :func:`fit_panels`.
 FIT_WEIGHTS = {"surface": 1.0, "developable": 1.0, "seam": 3.0, "curve": 3.0, "smooth": 0.1,
-               "regularise": 1e-3, "regular": 10.0}
+               "regularise": 1e-3, "regular": 10.0, "planar": 10.0}
+
+#: Rows per ruling of the nonlinear blocks: developable, regular at both ends, planar.
+NL_BLOCKS = 4
 
 #: The ``regular`` block holds the normal part of x_u × x_v at both ends of every
 #: ruling above this fraction of its value at the centre (0: neighbouring rulings
@@ -214,8 +222,17 @@ class _Fit:
         if self.rho_min is None:                         # the start: its own margin
             self.rho_min = np.minimum(REGULAR, 0.5 * rho)
         fold = self.w["regular"] * np.maximum(self.rho_min - rho, 0.0)
+        # the quads between consecutive rulings planar too: the central differences
+        # above do not see rulings alternating from one to the next (on libigl's roof
+        # the fit without this left quads warped by 1.7 % of the width)
+        e1, e2, e3 = np.diff(A, axis=0), R[:-1], B[1:] - A[:-1]
+        nq = np.cross(e1, e2)
+        warp = np.zeros(len(A))
+        warp[:-1] = _dot(nq, e3) / np.maximum(np.linalg.norm(nq, axis=1), 1e-300)
+        warp[self.last] = 0.0                          # no quad after a panel's last
         rows = self.dev_rows
-        return np.concatenate([self.kscale * out[rows], fold[0, rows], fold[1, rows]])
+        return np.concatenate([self.kscale * out[rows], fold[0, rows], fold[1, rows],
+                               self.w["planar"] / self.W * warp[rows]])
 
     def developable_jac(self, x: NDArray[np.float64]) -> sp.csr_matrix:
         """Forward differences in 30 groups: ruling i's det depends on rulings i ± 1 of its
@@ -243,8 +260,8 @@ class _Fit:
                     xp = x.copy()
                     xp[cc] += step
                     diff = (self.developable(xp) - base) / step
-                    full = np.zeros((3, n))
-                    full[:, self.dev_rows] = diff.reshape(3, m)
+                    full = np.zeros((NL_BLOCKS, n))
+                    full[:, self.dev_rows] = diff.reshape(NL_BLOCKS, m)
                     # row i's change came from the one perturbed ruling of its panel
                     # within i ± 2: the ruling of the same residue mod 5
                     src = np.arange(n) - ((pos - g) % 5)
@@ -253,13 +270,13 @@ class _Fit:
                     srcc = np.clip(src, 0, n - 1)
                     valid &= (srcc >= lo) & (srcc <= hi) & (row_of >= 0)
                     i = np.flatnonzero(valid)
-                    for blk in range(3):
+                    for blk in range(NL_BLOCKS):
                         rows.append(row_of[i] + blk * m)
                         cols.append(self.col(end, srcc[i])[:, c])
                         vals.append(full[blk, i])
         return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows),
                                                      np.concatenate(cols))),
-                             shape=(3 * m, self.nvar))
+                             shape=(NL_BLOCKS * m, self.nvar))
 
     # -------------------------------------------------------------- linear blocks
     def linearise(self, x: NDArray[np.float64]) -> None:
@@ -400,9 +417,10 @@ class _Fit:
         assert self.lin is not None
         r = self.lin @ x - self.rhs
         out = {k: float(0.5 * np.sum(r[v] ** 2)) for k, v in self.blocks.items()}
-        nl = self.developable(x).reshape(3, -1)
+        nl = self.developable(x).reshape(NL_BLOCKS, -1)
         out["developable"] = float(0.5 * np.sum(nl[0] ** 2))
-        out["regular"] = float(0.5 * np.sum(nl[1:] ** 2))
+        out["regular"] = float(0.5 * np.sum(nl[1:3] ** 2))
+        out["planar"] = float(0.5 * np.sum(nl[3] ** 2))
         return out
 
     def strips_at(self, x: NDArray[np.float64]) -> tuple[list[Strip], dict[str, Any]]:

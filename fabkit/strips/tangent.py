@@ -204,8 +204,9 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
         developable is developable (:mod:`fabkit.strips.placement`); ``"fit"``: the
         secant panels' trim points then fitted to Φ all together, free in space
         (:mod:`fabkit.strips.fit`: on Φ, developable as measured, facing edges meeting,
-        over their seam curves, not folding; the largest deviation 5-15 % below the
-        secant's on real meshes, gaps about halved, 0.1-0.3 s more per panel).
+        over their seam curves, not folding; taken only when no worse: on coarse meshes
+        the deviation drops (raw Rhino hypar 36 → 26 mm), on smooth ones mostly the
+        seams close; 0.2-0.5 s more per panel).
         ``meta["placement"]`` holds the offset (model units, along the panel normal)
         and, for ``"fit"``, the fit's report.
     rows : sequence of sequences of int, optional
