@@ -104,7 +104,7 @@ def test_fit_residual_measures_what_the_strip_measures(hypar):
     every panel at once."""
     s, pat, _, fit = hypar
     prob = _Fit(s, fit, pat.curves, 1.0, dict(FIT_WEIGHTS))
-    m = len(prob.dev_rows)
+    m = prob.n
     got = prob.developable(prob.x0)[:m] / prob.kscale
     want = np.concatenate([np.sqrt(np.abs(t.gaussian_extreme())) for t in fit])
     np.testing.assert_allclose(np.abs(got), want, rtol=1e-6, atol=1e-12)

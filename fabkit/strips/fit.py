@@ -67,6 +67,7 @@ from numpy.typing import NDArray
 from fabkit._util.arrays import dot as _dot
 from fabkit._util.arrays import unit as _unit
 from fabkit._util.levmar import levenberg_marquardt
+from fabkit.errors import InvalidInput
 from fabkit.strips.checks import _diagnose
 from fabkit.strips.conjugate import discrete_developable
 from fabkit.strips.evaluation import _deviation, _located, evaluate
@@ -155,18 +156,24 @@ class _Fit:
         self.f = np.concatenate([np.clip(st.center_offsets / np.maximum(st.widths, 1e-300),
                                          0.0, 1.0) for st in strips])
         self.W = float(np.median(np.concatenate([st.widths for st in strips])))
-        self.like = np.concatenate([st.normals for st in strips])
         # the developable block is scaled so that √|K| = 1e-3 √k_ref weighs 0.01
         self.k_ref = k_ref
         self.kscale = weights["developable"] * 10.0 / math.sqrt(max(k_ref, 1e-300))
         self.nvar = 6 * self.n
         self.x0 = self.pack(self.A0, self.B0)
-        # the developable rows of panels with at least 3 rulings
-        big = np.asarray(ks) >= 2
-        self.dev_rows = np.concatenate([np.arange(a, b + 1) for a, b, ok in
-                                        zip(self.first, self.last, big) if ok] or
-                                       [np.zeros(0, np.int64)]).astype(np.int64)
+        if min(ks, default=2) < 2:
+            raise InvalidInput("every panel needs at least 2 rulings to be fitted")
         self.panel = np.repeat(np.arange(len(ks)), ks)
+        # where each ruling sits in its panel, and the rulings each row of the nonlinear
+        # blocks depends on: i ± 1, the first / last three at the ends
+        ar = np.arange(self.n)
+        self.pos = ar - self.first[self.panel]
+        lo = np.maximum(ar - 1, self.first[self.panel])
+        hi = np.minimum(ar + 1, self.last[self.panel])
+        self.lo = np.where(ar == self.last[self.panel],
+                           np.maximum(ar - 2, self.first[self.panel]), lo)
+        self.hi = np.where(ar == self.first[self.panel],
+                           np.minimum(ar + 2, self.last[self.panel]), hi)
         self.frozen = np.zeros(self.n, bool)
         self.rho_min: NDArray[np.float64] | None = None
         self.developable(self.x0)
@@ -195,11 +202,9 @@ class _Fit:
         d = A + self.f[:, None] * R
         seg = np.linalg.norm(np.diff(d, axis=0), axis=1)
         u = np.concatenate([[0.0], np.cumsum(seg)])
-        fi, la = self.first, self.last
-        ok = la - fi >= 1
         with np.errstate(divide="ignore", invalid="ignore"):   # rows between panels
-            dd = _grad(d, u, fi[ok], la[ok])
-            dr = _grad(r, u, fi[ok], la[ok])
+            dd = _grad(d, u, self.first, self.last)
+            dr = _grad(r, u, self.first, self.last)
         nc = np.cross(dd, r)
         det = _dot(dd, np.cross(r, dr))
         q = _dot(nc, nc)
@@ -230,28 +235,16 @@ class _Fit:
         warp = np.zeros(len(A))
         warp[:-1] = _dot(nq, e3) / np.maximum(np.linalg.norm(nq, axis=1), 1e-300)
         warp[self.last] = 0.0                          # no quad after a panel's last
-        rows = self.dev_rows
-        return np.concatenate([self.kscale * out[rows], fold[0, rows], fold[1, rows],
-                               self.w["planar"] / self.W * warp[rows]])
+        return np.concatenate([self.kscale * out, fold[0], fold[1],
+                               self.w["planar"] / self.W * warp])
 
     def developable_jac(self, x: NDArray[np.float64]) -> sp.csr_matrix:
         """Forward differences in 30 groups: ruling i's det depends on rulings i ± 1 of its
         panel (the ends' one-sided differences reach two rulings in)."""
-        n = self.n
-        pos = np.arange(n) - np.repeat(self.first, np.diff(np.append(self.first, n)))
+        n, pos = self.n, self.pos
         step = 1e-6 * max(self.W, 1e-300)
-        row_of = np.full(n, -1, np.int64)
-        row_of[self.dev_rows] = np.arange(len(self.dev_rows))
-        panel = np.repeat(np.arange(len(self.first)), np.diff(np.append(self.first, n)))
-        # the rulings row i depends on: i ± 1, the first / last three at the ends
-        ar = np.arange(n)
-        lo = np.maximum(ar - 1, self.first[panel])
-        hi = np.minimum(ar + 1, self.last[panel])
-        lo = np.where(ar == self.last[panel], np.maximum(ar - 2, self.first[panel]), lo)
-        hi = np.where(ar == self.first[panel], np.minimum(ar + 2, self.last[panel]), hi)
         rows, cols, vals = [], [], []
         base = self.developable(x)
-        m = len(self.dev_rows)
         for g in range(5):
             sel = np.flatnonzero(pos % 5 == g)
             for end in (0, 1):
@@ -259,24 +252,22 @@ class _Fit:
                     cc = self.col(end, sel)[:, c]
                     xp = x.copy()
                     xp[cc] += step
-                    diff = (self.developable(xp) - base) / step
-                    full = np.zeros((NL_BLOCKS, n))
-                    full[:, self.dev_rows] = diff.reshape(NL_BLOCKS, m)
+                    diff = ((self.developable(xp) - base) / step).reshape(NL_BLOCKS, n)
                     # row i's change came from the one perturbed ruling of its panel
                     # within i ± 2: the ruling of the same residue mod 5
                     src = np.arange(n) - ((pos - g) % 5)
                     src = np.where((pos - g) % 5 > 2, src + 5, src)
                     valid = (src >= 0) & (src < n)
                     srcc = np.clip(src, 0, n - 1)
-                    valid &= (srcc >= lo) & (srcc <= hi) & (row_of >= 0)
+                    valid &= (srcc >= self.lo) & (srcc <= self.hi)
                     i = np.flatnonzero(valid)
                     for blk in range(NL_BLOCKS):
-                        rows.append(row_of[i] + blk * m)
+                        rows.append(i + blk * n)
                         cols.append(self.col(end, srcc[i])[:, c])
-                        vals.append(full[blk, i])
+                        vals.append(diff[blk, i])
         return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows),
                                                      np.concatenate(cols))),
-                             shape=(NL_BLOCKS * m, self.nvar))
+                             shape=(NL_BLOCKS * n, self.nvar))
 
     # -------------------------------------------------------------- linear blocks
     def linearise(self, x: NDArray[np.float64]) -> None:
@@ -316,16 +307,14 @@ class _Fit:
         idx = np.repeat(np.arange(self.n), nA)
         fr = np.tile(ACROSS, self.n)
         # points overhanging Φ's boundary too, on the tangent plane of their closest
-        # point (Φ extended): left out, the end rulings of panels that run off Φ drift
-        keep = np.ones(len(P), bool)
-        # the points farthest off Φ in their panel weigh more (towards the largest
+        # point (Φ extended): left out, the end rulings of panels that run off Φ drift.
+        # The points farthest off Φ in their panel weigh more (towards the largest
         # deviation, which is what is measured): 1 + LEAD·(d / panel's max d)²
         dist = np.where(over, 0.0, np.abs(_dot(nf, off)))
         pmax = np.maximum.reduceat(dist, self.first * nA)[np.repeat(self.panel, nA)]
-        om = np.sqrt(1.0 + LEAD * (dist / np.maximum(pmax, 1e-300)) ** 2)[keep]
-        nk = nf[keep] * om[:, None]
-        add([(0, idx[keep], (1 - fr[keep])[:, None] * nk), (1, idx[keep], fr[keep][:, None] * nk)],
-            _dot(nk, foot[keep]), w["surface"], "surface")
+        nk = nf * np.sqrt(1.0 + LEAD * (dist / np.maximum(pmax, 1e-300)) ** 2)[:, None]
+        add([(0, idx, (1 - fr)[:, None] * nk), (1, idx, fr[:, None] * nk)],
+            _dot(nk, foot), w["surface"], "surface")
         n_end = {0: nf.reshape(self.n, nA, 3)[:, 0], 1: nf.reshape(self.n, nA, 3)[:, -1]}
 
         # curve: trim points over their seam curves (across, in Φ's tangent plane)
@@ -348,13 +337,13 @@ class _Fit:
                     add([(end, sl[on], m[on])], _dot(m[on], q[on]), w["curve"], "curve")
                     edges.setdefault(int(j), []).append((p, end))
                 rest = ~on
-                t0 = _unit(np.gradient(X0, axis=0)) if len(sl) > 1 else X0 * 0
+                t0 = _unit(np.gradient(X0, axis=0))
                 if rest.any():                     # keep the trim across where it was
                     m0 = _unit(np.cross(nn, t0))
                     add([(end, sl[rest], m0[rest])], _dot(m0[rest], X0[rest]), w["curve"],
                         "curve")
                 # and the panel's ends where they were along it (not shortened)
-                e = np.array([0, len(sl) - 1]) if len(sl) > 1 else np.array([0])
+                e = np.array([0, len(sl) - 1])
                 add([(end, sl[e], t0[e])], _dot(t0[e], X0[e]), w["curve"], "curve")
 
         # seam: facing edges on a shared seam curve meet
@@ -369,9 +358,9 @@ class _Fit:
                     sb = np.arange(self.first[pb], self.last[pb] + 1)
                     Xa, Xb = (A, B)[ea][sa], (A, B)[eb][sb]
                     seg, s = _segment_of(Xa, Xb)
-                    q = Xb[seg] + s[:, None] * (Xb[seg + 1] - Xb[seg]) if len(Xb) > 1 else Xb[seg]
+                    q = Xb[seg] + s[:, None] * (Xb[seg + 1] - Xb[seg])
                     nn = n_end[ea][sa]
-                    t = _unit(Xb[seg + 1] - Xb[seg]) if len(Xb) > 1 else nn * 0
+                    t = _unit(Xb[seg + 1] - Xb[seg])
                     mm = _unit(np.cross(nn, t))
                     ok = (s > 0) & (s < 1) & (np.linalg.norm(Xa - q, axis=1) < NEAR * W)
                     if not ok.any():
@@ -384,7 +373,6 @@ class _Fit:
         # smooth: the edges' second differences change little; regularise: stay near
         inner = np.concatenate([np.arange(a + 1, b) for a, b in zip(self.first, self.last)]
                                or [np.zeros(0, np.int64)]).astype(np.int64)
-        eye = np.ones((len(inner), 1))
         # panels held where they came in: the regularise pull PIN / regularise times
         pin = np.where(self.frozen, PIN / max(w["regularise"], 1e-300), 1.0)
         for end, X0 in ((0, self.A0), (1, self.B0)):
@@ -392,8 +380,8 @@ class _Fit:
             for c in range(3):
                 e = np.zeros((len(inner), 3))
                 e[:, c] = 1.0
-                add([(end, inner - 1, e * eye), (end, inner, -2 * e * eye),
-                     (end, inner + 1, e * eye)], b0[:, c], w["smooth"], "smooth")
+                add([(end, inner - 1, e), (end, inner, -2 * e), (end, inner + 1, e)],
+                    b0[:, c], w["smooth"], "smooth")
                 e1 = np.zeros((self.n, 3))
                 e1[:, c] = pin
                 add([(end, np.arange(self.n), e1)], pin * X0[:, c], w["regularise"],
