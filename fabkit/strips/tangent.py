@@ -216,19 +216,18 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
         even rows carry panels; each side is trimmed at the nearest curve of the rows
         beside it that runs alongside the curve on that side. Default: one curve per
         row, in the order given.
-
     fill : {None, "binormal"}
         With ``gaps="cut"``: ``"binormal"`` gives each stretch of an even curve left
         without panel (near-asymptotic or folding rulings, a whole curve where all are)
         a binormal panel (:func:`fabkit.strips.binormal`, paper 1 §3.2) whose rulings
         reach the seam curves as the tangent pieces' do (``width/2`` on a side without
-        one), one sample into the tangent pieces on either side so they meet; none on stretches
-        shorter than :data:`FILL_MIN` × ``width``), after the others
-        (``meta["fill"] = "binormal"``, its ``span`` in arc length of the guiding
-        curve of ``guide_length``); not
-        developable (K = −τ_g², as large as Φ's |K| along an asymptotic direction): §4
-        decides whether the material takes it. Needs ``width``. None (default): the
-        stretches stay bare (a RuntimeWarning names them).
+        one), one sample into the tangent pieces on either side so they meet, and none
+        on stretches shorter than :data:`FILL_MIN` × ``width``. The fills come after the
+        other panels (``meta["fill"] = "binormal"``, ``meta["span"]`` in arc length of
+        the guiding curve, ``meta["guide_length"]``). They are not developable (K =
+        −τ_g², as large as Φ's |K| along an asymptotic direction): §4 decides whether
+        the material takes them. Needs ``width``. None (default): the stretches stay
+        bare (a RuntimeWarning names them).
 
     Returns
     -------
@@ -302,22 +301,21 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
     plans: list[TrimPlan] = []
     fills: list[Strip] = []
     for ri, i, cand in _panel_curves(by_row):
+        nbrs = cand if rows is not None else None     # rows: the curves beside it
         pieces = _pieces(cs[i]) if split_at_breakpoints else [cs[i]]
         for j, piece in enumerate(pieces):
             hp = max(h, piece.length / MAX_AUTO_RULINGS) if (h is not None and auto) else h
             guide = resample_for_panels(surface, piece, hp) if hp is not None else piece
             got = _tangent_developable_one(surface, cs, i, guide, w, thr, conjugate, mode, wts,
-                                           nfev, len(out), gaps, k_ref, anchor,
-                                           cand if rows is not None else None)
+                                           nfev, len(out), gaps, k_ref, anchor, nbrs)
             for st, plan in got:
                 st.meta["row"] = ri
                 st.meta["piece"] = j
                 out.append(st)
                 plans.append(plan)
             if fill == "binormal" and w is not None:
-                fills.extend(_binormal_fills(surface, cs, cand if rows is not None else None,
-                                             guide, [st for st, _ in got], w,
-                                             {"curve_index": i, "row": ri, "piece": j}))
+                fills.extend(_binormal_fills(surface, cs, nbrs, guide, [st for st, _ in got],
+                                             w, {"curve_index": i, "row": ri, "piece": j}))
     if not out and fills:           # every even curve bare: binormal panels only
         return [replace(st, id=f"S{q}") for q, st in enumerate(fills)]
     if not out:
@@ -347,12 +345,10 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
         if placement == "fit":
             out = _fitted(surface, out, cs, k_ref)
     else:
-        out = [_offset(surface, st) if secant else st for st in out]
+        out = [_offset(surface, st, placement) if secant else st for st in out]
         for st in out:
             st.meta.setdefault("placement", {"kind": placement, "offset": 0.0})
         if placement == "fit":
-            for st in out:
-                st.meta["placement"]["kind"] = "fit"
             out = _fitted(surface, out, cs, k_ref)
     for st in out:
         st.meta.pop("_has", None)
@@ -368,33 +364,37 @@ def _fitted(surface: Surface, out: list[Strip], cs: list[Any], k_ref: float) -> 
     for st in fitted:
         meta = st.meta
         meta["placement"] = {**meta["placement"], "fit": report}
-        Ka = np.abs(st.gaussian_extreme())
         if isinstance(meta.get("developability"), dict):
-            meta["developability"] = {**meta["developability"], "after": {
-                "abs_gaussian_max": float(Ka.max()), "abs_gaussian_mean": float(Ka.mean())}}
+            meta["developability"] = {**meta["developability"], "after": _k_figures(st)}
         if isinstance(meta.get("fit"), dict) and isinstance(meta["fit"].get("after"), dict):
             meta["fit"] = {**meta["fit"], "after": {**meta["fit"]["after"],
                                                     "deviation_max": meta["deviation_max"]}}
     return fitted
 
 
-def _offset(surface: Surface, st: Strip) -> Strip:
-    """The panel moved along its own normals by :func:`secant_offset` (re-measured)."""
+def _offset(surface: Surface, st: Strip, kind: str) -> Strip:
+    """The panel moved along its own normals by :func:`secant_offset` (re-measured;
+    ``meta["placement"]`` of that ``kind``)."""
     d = secant_offset(surface, st, st.normals)
     c = st.center + offset_vectors(st.center, st.rulings, st.normals, d)
     vl, vr = _dot(st.left - st.center, st.rulings), _dot(st.right - st.center, st.rulings)
     r = st.rulings
     if not st.meta.get("free_step"):           # developable as measured on the new centre
         r = discrete_developable(c, r, st.normals)[0]
-    meta = {**st.meta, "placement": {"kind": "secant", "offset": d}}
+    meta = {**st.meta, "placement": {"kind": kind, "offset": d}}
     out = Strip(c, c + vl[:, None] * r, c + vr[:, None] * r, st.normals, id=st.id,
                 method=st.method, surface=surface, curve=st.curve, meta=meta)
     _diagnose(out, surface)
     if "developability" in meta:
-        Ka = np.abs(out.gaussian_extreme())
-        meta["developability"] = {**meta["developability"], "after": {
-            "abs_gaussian_max": float(Ka.max()), "abs_gaussian_mean": float(Ka.mean())}}
+        meta["developability"] = {**meta["developability"], "after": _k_figures(out)}
     return out
+
+
+def _k_figures(st: Strip) -> dict[str, float]:
+    """``meta["developability"]``'s figures of a panel: its largest and mean |K| (the
+    extreme on each ruling)."""
+    Ka = np.abs(st.gaussian_extreme())
+    return {"abs_gaussian_max": float(Ka.max()), "abs_gaussian_mean": float(Ka.mean())}
 
 
 def _check_rows(rows: Any, n: int) -> list[list[int]]:
@@ -645,10 +645,9 @@ def _panel(surface: Surface, sid: str, curve: SurfaceCurve, p: NDArray[np.float6
                   curve=curve, meta=meta)
     # the joint step 4 measures the deviation of the final panel (_retrimmed)
     _diagnose(strip, None if (optimize == "trim" and not meta["free_step"]) else surface)
-    Ka = np.abs(strip.gaussian_extreme())
     meta["developability"] = {
         "before": {"abs_gaussian_max": float(Kb.max()), "abs_gaussian_mean": float(Kb.mean())},
-        "after": {"abs_gaussian_max": float(Ka.max()), "abs_gaussian_mean": float(Ka.mean())}}
+        "after": _k_figures(strip)}
     meta["fit"] = {"before": fit_before,
                    "after": {"neighbour_distance_max": _nbr_dist(A, Bt, nb, has),
                              "deviation_max": strip.meta.get("deviation_max", math.nan)}}
@@ -666,9 +665,7 @@ def _retrimmed(surface: Surface, st: Strip, plan: TrimPlan, v: dict[float, Any],
     out = Strip(p, A, Bt, plan.normals, id=st.id, method=st.method, surface=surface,
                 curve=st.curve, meta=meta)
     _diagnose(out, surface)
-    Ka = np.abs(out.gaussian_extreme())
-    meta["developability"]["after"] = {"abs_gaussian_max": float(Ka.max()),
-                                       "abs_gaussian_mean": float(Ka.mean())}
+    meta["developability"]["after"] = _k_figures(out)
     meta["fit"]["after"] = {"neighbour_distance_max": _nbr_dist(A, Bt, nb, has),
                             "deviation_max": out.meta["deviation_max"]}
     meta["optimization"] = report
