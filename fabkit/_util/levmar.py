@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 from scipy.sparse.linalg import splu
 
-from fabkit._util.supernodal import SupernodalPattern, supernodal_kernels
+from fabkit._util.supernodal import SupernodalPattern, ordered_pattern, supernodal_kernels
 
 __all__ = ["Damped", "levenberg_marquardt"]
 
@@ -45,11 +45,8 @@ class Damped:
         kern = supernodal_kernels()
         if kern is not None and len(self.dpos) == n:
             q = reverse_cuthill_mckee(self.H.tocsr(), symmetric_mode=True).astype(np.int64)
-            idx = sp.csc_matrix((np.arange(1, self.H.nnz + 1, dtype=np.float64),
-                                 self.H.indices, self.H.indptr), shape=(n, n))
-            P = idx[q][:, q].tocsc()
-            P.sort_indices()
-            self.q, self.perm = q, P.data.astype(np.int64) - 1
+            P, self.perm = ordered_pattern(self.H.indptr, self.H.indices, q)
+            self.q = q
             self.pat = SupernodalPattern(P.indptr, P.indices, kern)
 
     def solve(self, lam: float, b: NDArray[np.float64]) -> NDArray[np.float64]:

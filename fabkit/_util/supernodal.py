@@ -39,7 +39,7 @@ from numpy.typing import NDArray
 
 from fabkit._util.jit import njit_or_none
 
-__all__ = ["SupernodalFactor", "SupernodalPattern", "supernodal_kernels"]
+__all__ = ["SupernodalFactor", "SupernodalPattern", "ordered_pattern", "supernodal_kernels"]
 
 #: Supernodes at least this wide go through BLAS (dense product, LAPACK Cholesky);
 #: narrower ones through plain loops (a BLAS call costs more than their arithmetic).
@@ -339,6 +339,21 @@ def _amalgamate(sf: NDArray[np.int64], rows: list[NDArray[np.int64]]
             out_rows.append(np.unique(np.concatenate([np.arange(sf[s0], sf[s1]),
                                                       *rows[s0:s1]])))
     return np.concatenate([sf[keep], [sf[-1]]]).astype(np.int64), out_rows
+
+
+def ordered_pattern(indptr: NDArray[Any], indices: NDArray[Any], q: NDArray[np.int64],
+                    fmt: str = "csc") -> tuple[sp.csc_matrix, NDArray[np.int64]]:
+    """The structure of ``P A Pᵀ`` for the order ``q`` (row / column ``q[i]`` of ``A``
+    goes to ``i``) of an n × n pattern given in ``fmt`` ("csc" or "csr"), as a CSC
+    matrix with sorted indices, and for each of its stored entries the index of that
+    entry in ``A``'s data (exact: nnz ≪ 2⁵³)."""
+    n = len(indptr) - 1
+    make = sp.csc_matrix if fmt == "csc" else sp.csr_matrix
+    idx = make((np.arange(1, len(indices) + 1, dtype=np.float64), indices, indptr),
+               shape=(n, n))
+    P = idx[q][:, q].tocsc()
+    P.sort_indices()
+    return P, P.data.astype(np.int64) - 1
 
 
 class SupernodalPattern:

@@ -23,7 +23,7 @@ import scipy.sparse.linalg as spla
 from numpy.typing import ArrayLike, NDArray
 
 from fabkit._util.arrays import as_float_array
-from fabkit._util.supernodal import SupernodalPattern, supernodal_kernels
+from fabkit._util.supernodal import SupernodalPattern, ordered_pattern, supernodal_kernels
 from fabkit.errors import SolverError
 from fabkit.origami._design_kernels import normal_kernel
 from fabkit.origami.design_constraints import DesignConstraints
@@ -100,11 +100,7 @@ class _NormalPattern:
         to ``i`` (``q = argsort(perm_c)``); its structure and the data map are fixed."""
         n = len(self.a_indptr) - 1
         self.q = np.argsort(perm_c).astype(np.int64)
-        idx = sp.csr_matrix((np.arange(1, len(self.a_indices) + 1, dtype=np.float64),
-                             self.a_indices, self.a_indptr), shape=(n, n))
-        P = idx[self.q][:, self.q].tocsc()
-        P.sort_indices()
-        self.perm = P.data.astype(np.int64) - 1  # exact: nnz << 2^53
+        P, self.perm = ordered_pattern(self.a_indptr, self.a_indices, self.q, "csr")
         self.p_indptr, self.p_indices = P.indptr, P.indices
         cols = np.repeat(np.arange(n), np.diff(P.indptr))
         self.p_diag = np.nonzero(P.indices == cols)[0]

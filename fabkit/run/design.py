@@ -244,8 +244,7 @@ def _design_at(job: Job, model: Any, surface: Any, width: float,
             notes.append(_fit_note(fit))
         filled = [p for p in raw if p.meta.get("fill")]
         if filled:
-            length = sum(float(np.sum(np.linalg.norm(np.diff(p.center, axis=0), axis=1)))
-                         for p in filled)
+            length = sum(float(p.arc_length[-1]) for p in filled)
             notes.append(f"{len(filled)} binormal panel(s) ({length / 1000:.3g} m of curve) "
                          "fill the stretches where the conjugate rulings of the "
                          "tangent-developable panels run near-asymptotic or fold "
