@@ -10,7 +10,8 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import solve_banded
+from scipy import sparse
+from scipy.linalg import solve_banded, solveh_banded
 
 from fabkit._util.arrays import check_positive
 from fabkit._util.arrays import dot as _dot
@@ -324,28 +325,40 @@ def discrete_developable(center: NDArray[np.float64], rulings: NDArray[np.float6
     done = 1e-12 * float(np.abs(f).max())  # K ∝ det²: 1e-24 of the start's
     step = 1e-7
     lam = -1.0
-    idx = np.arange(k)
+    rows, cols_ = [], []
+    for m in range(5):  # the band of J: row j + d of column j, |d| ≤ 2
+        cm = np.arange(m, k, 5)
+        for d in range(-2, 3):
+            ok = (cm + d >= 0) & (cm + d < k)
+            rows.append(cm[ok] + d)
+            cols_.append(cm[ok])
+    jr, jc = np.concatenate(rows), np.concatenate(cols_)
     for _ in range(int(iterations)):
         if float(np.abs(f).max()) <= done:
             break
-        J = np.zeros((k, k))  # banded: row j + d of column j, |d| ≤ 2
-        for m in range(5):
-            cols = np.arange(m, k, 5)
+        vals = []
+        for m in range(5):  # grouped finite differences: columns 5 apart share no row
+            cm = np.arange(m, k, 5)
             x = th.copy()
-            x[cols] += step
+            x[cm] += step
             df = (det(x) - f) / step
             for d in range(-2, 3):
-                ok = (cols + d >= 0) & (cols + d < k)
-                J[cols[ok] + d, cols[ok]] = df[cols[ok] + d]
-        JtJ, g = J.T @ J, J.T @ f
+                ok = (cm + d >= 0) & (cm + d < k)
+                vals.append(df[cm[ok] + d])
+        J = sparse.csr_array((np.concatenate(vals), (jr, jc)), shape=(k, k))
+        JtJ, g = (J.T @ J).todia(), J.T @ f
+        # JᵀJ has bandwidth 4: its upper band for the banded Cholesky
+        band = np.zeros((5, k))
+        for d in range(5):
+            band[4 - d, d:] = JtJ.diagonal(d)
         if lam < 0:
-            lam = 1e-6 * max(float(np.mean(np.diag(JtJ))), 1e-300)
+            lam = 1e-6 * max(float(np.mean(band[4])), 1e-300)
         for _ in range(8):  # Levenberg–Marquardt: raise the damping until the cost falls
-            A = JtJ.copy()
-            A[idx, idx] += lam
+            A = band.copy()
+            A[4] += lam
             try:
-                dth = np.linalg.solve(A, -g)
-            except np.linalg.LinAlgError:
+                dth = solveh_banded(A, -g)
+            except (np.linalg.LinAlgError, ValueError):
                 dth = np.full(k, np.nan)
             if np.all(np.isfinite(dth)):
                 new = np.clip(th + dth, -max_turn, max_turn)

@@ -70,22 +70,36 @@ def _point_polyline(X: NDArray[np.float64], P: NDArray[np.float64],
 def _segment_of(X: NDArray[np.float64], P: NDArray[np.float64]
                 ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
     """Where the closest points of ``X`` on the polyline ``P`` are: segment index ``j``
-    (n,) and parameter ``s`` in [0, 1] on it (the point ``(1 − s) P[j] + s P[j+1]``)."""
+    (n,) and parameter ``s`` in [0, 1] on it (the point ``(1 − s) P[j] + s P[j+1]``).
+
+    Long polylines (a refined mesh's curves have thousands of samples) are searched
+    through a k-d tree: the nearest vertex at distance ρ bounds the answer, so only the
+    segments whose midpoints lie within ρ + (longest segment)/2 are candidates; of
+    equally near segments the first is taken, as a search over all of them would."""
     p0, d = P[:-1], np.diff(P, axis=0)
     m = len(d)
+    n = len(X)
     cc = np.maximum(_dot(d, d), 1e-300)
-    js = np.empty(len(X), np.int64)
-    ss = np.empty(len(X))
-    chunk = max(1, 2_000_000 // max(m, 1))
-    for s0 in range(0, len(X), chunk):
-        x = X[s0:s0 + chunk]
-        w = x[:, None, :] - p0[None]
+    if n * m <= 20_000:
+        w = X[:, None, :] - p0[None]
         s = np.clip(np.einsum("nmj,mj->nm", w, d) / cc[None], 0.0, 1.0)
         g = w - s[..., None] * d[None]
         j = np.argmin(np.einsum("nmj,nmj->nm", g, g), axis=1)
-        js[s0:s0 + chunk] = j
-        ss[s0:s0 + chunk] = s[np.arange(len(j)), j]
-    return js, ss
+        return j.astype(np.int64), s[np.arange(n), j]
+    rho, _ = cKDTree(P).query(X)
+    half = 0.5 * float(np.sqrt(cc.max()))
+    near = cKDTree(p0 + 0.5 * d).query_ball_point(X, rho + half * (1 + 1e-9) + 1e-12,
+                                                  return_sorted=False)
+    cnt = np.fromiter((len(c) for c in near), np.int64, n)
+    cand = np.fromiter((i for c in near for i in c), np.int64, int(cnt.sum()))
+    owner = np.repeat(np.arange(n), cnt)
+    w = X[owner] - p0[cand]
+    s = np.clip(_dot(w, d[cand]) / cc[cand], 0.0, 1.0)
+    g = w - s[:, None] * d[cand]
+    dist = _dot(g, g)
+    order = np.lexsort((cand, dist, owner))  # by point, then distance, then segment
+    first = order[np.r_[0, np.flatnonzero(np.diff(owner[order])) + 1]]
+    return cand[first], s[first]
 
 
 def _side_of(p: NDArray[np.float64], B: NDArray[np.float64], P: NDArray[np.float64],
