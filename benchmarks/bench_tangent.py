@@ -36,10 +36,11 @@ curve — with the width at which the worst panel would meet 1 %.
 Cases: a jittered cylinder and a jittered paraboloid (Delaunay of seeded random
 points on the exact surface, as in the tests), and the real meshes
 ``tests/data/meshes/inspired_mesh.obj`` (libigl's roof, metres) and ``hypar.obj``
-(a Rhino export, metres) with a parallel-transport pattern.
+(a Rhino export, metres) with a parallel-transport pattern, each refined for the curve
+spacing as ``fabkit panels`` refines it (:func:`fabkit.geometry.refine.refine_for_width`).
 
 Run: ``python benchmarks/bench_tangent.py [--cases cyl para inspired hypar] [--no-paper]
-[--where] [--scale F] [--anchor A]``
+[--where] [--scale F] [--anchor A or none]``
 """
 
 from __future__ import annotations
@@ -58,6 +59,7 @@ from _meshes import cylinder, jittered, paraboloid  # noqa: E402
 
 from fabkit import patterns  # noqa: E402
 from fabkit import strips as S  # noqa: E402
+from fabkit.geometry.refine import refine_for_width  # noqa: E402
 from fabkit.geometry.surface import Surface  # noqa: E402
 from fabkit.patterns import join_rays  # noqa: E402
 from fabkit.strips.strip import ACROSS, _distances  # noqa: E402
@@ -89,6 +91,9 @@ def case_para():
 
 def _real(name, width):
     s = Surface.load(HERE / "tests" / "data" / "meshes" / name, units="m")
+    # refined for the curve spacing as ``fabkit panels`` does (the hypar's 81 vertices:
+    # its facets sag 21.6 mm under a smooth panel, 2 % of the width)
+    s, _ = refine_for_width(s, width)
     cs = patterns.parallel_transport(s, width=width).curves
     kmax = float(np.abs(np.asarray(s.curvature().gaussian)).max())
     return s, cs, 2 * width, kmax
@@ -213,6 +218,12 @@ def _run(s, cs, w, kscale, **kw):
             "warp": max(_warp(t) for t in td) / wd, "unc": unc / tot if tot else 0.0}
 
 
+def _x(a, b):
+    """``a / b`` as a ratio, or "-" where ``b`` is (almost) zero (both within 1e-9 of the
+    width: no gap or overlap to compare)."""
+    return f"{a / b:.2f}x" if b > 1e-9 else f"({a:.2g}/{b:.2g})"
+
+
 def _wd(td):
     return float(np.median(np.concatenate([t.widths for t in td])))
 
@@ -222,9 +233,10 @@ def main() -> None:
     ap.add_argument("--cases", nargs="*", default=list(CASES), choices=list(CASES))
     ap.add_argument("--no-paper", action="store_true", help="skip the slow first-landed path")
     ap.add_argument("--where", action="store_true", help="print the deviation of every panel")
-    ap.add_argument("--anchor", type=float, default=None,
-                    help="'now' with tangent_developable(anchor=...): the centre line held to "
-                         "the surface over this many kernel widths")
+    ap.add_argument("--anchor", default=None,
+                    help="'now', 'secant' and 'fit' with tangent_developable(anchor=...): the "
+                         "centre line held to the surface over this many kernel widths "
+                         "(default: the library's); 'none': the free zero-mean integral")
     ap.add_argument("--scale", type=float, default=1.0,
                     help="pattern width of the real meshes times this (the width scan of the "
                          "'1 %% at w <=' figure)")
@@ -238,9 +250,11 @@ def main() -> None:
             runs["paper"] = _run(s, cs, w, kscale, conjugate="discrete", optimize="free",
                                  gaps="fill")
         runs["start"] = _run(s, cs, w, kscale, gaps="fill")
-        runs["now"] = _run(s, cs, w, kscale, anchor=a.anchor)
-        runs["secant"] = _run(s, cs, w, kscale, anchor=a.anchor, placement="secant")
-        runs["fit"] = _run(s, cs, w, kscale, anchor=a.anchor, placement="fit")
+        ak = {} if a.anchor is None else {
+            "anchor": None if a.anchor.lower() == "none" else float(a.anchor)}
+        runs["now"] = _run(s, cs, w, kscale, **ak)
+        runs["secant"] = _run(s, cs, w, kscale, placement="secant", **ak)
+        runs["fit"] = _run(s, cs, w, kscale, placement="fit", **ak)
         for label, r in runs.items():
             print(f"  {label:6s} {r['s']:.3f} s/panel ({r['n']} panels, {r['n_filled']} on curves "
                   f"with deleted rulings); |K|max/scale {r['K']:.3g}; quad warp/w {r['warp']:.2g}; "
@@ -248,13 +262,13 @@ def main() -> None:
                   f"{r['ovl']:.4f}; uncovered {100 * r['unc']:.1f} % of the curves")
         _print_where(_where(runs["now"]["td"], s), s.units, a.where)
         _print_where(_where(runs["secant"]["td"], s), s.units, a.where, "where (secant)")
-        print(f"  secant/now: deviation {runs['secant']['dev'] / runs['now']['dev']:.2f}x, "
-              f"gap {runs['secant']['gap'] / max(runs['now']['gap'], 1e-300):.2f}x, overlap "
-              f"{runs['secant']['ovl'] / max(runs['now']['ovl'], 1e-300):.2f}x")
+        sec, now = runs["secant"], runs["now"]
+        print(f"  secant/now: deviation {_x(sec['dev'], now['dev'])}, gap "
+              f"{_x(sec['gap'], now['gap'])}, overlap {_x(sec['ovl'], now['ovl'])}")
         rep = runs["fit"]["td"][0].meta["placement"]["fit"]
-        print(f"  fit/secant: deviation {runs['fit']['dev'] / runs['secant']['dev']:.2f}x, "
-              f"gap {runs['fit']['gap'] / max(runs['secant']['gap'], 1e-300):.2f}x, overlap "
-              f"{runs['fit']['ovl'] / max(runs['secant']['ovl'], 1e-300):.2f}x (the fit "
+        fit = runs["fit"]
+        print(f"  fit/secant: deviation {_x(fit['dev'], sec['dev'])}, gap "
+              f"{_x(fit['gap'], sec['gap'])}, overlap {_x(fit['ovl'], sec['ovl'])} (the fit "
               f"{'taken' if rep['taken'] else 'not taken'}; fitted: deviation/w "
               f"{rep['figures']['fitted']['deviation_max'] / _wd(runs['fit']['td']):.4f}, gap/w "
               f"{rep['figures']['fitted']['max_gap'] / _wd(runs['fit']['td']):.4f}, overlap/w "

@@ -12,6 +12,7 @@ ruled surface that is developable (a cylinder) is left as it is by
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,6 +25,7 @@ from fabkit.strips.conjugate import discrete_developable, smooth_conjugate
 from fabkit.strips.strip import Strip
 
 R = 500.0
+DATA = Path(__file__).parent / "data"
 
 
 @pytest.fixture(scope="module")
@@ -290,3 +292,41 @@ def test_bad_rows(jcyl, rows):
     cs = [_arc(jcyl, z) for z in (0.0, 80.0, 160.0)]
     with pytest.raises(InvalidInput, match="rows must"):
         S.tangent_developable(jcyl, cs, width=160.0, rows=rows)
+
+
+def test_panels_on_a_real_roof_leave_it_as_a_straight_ruling_tangent_to_it_must():
+    """A panel tangent to Φ along its centre leaves Φ, a distance v out along a ruling,
+    by κ_n(r)·v²/2 (second order; κ_n the normal curvature along the ruling), so that is
+    what its deviation must be. On libigl's roof (metres, 1.2 m panels of a
+    parallel-transport pattern) with the default anchor: median over panels of the
+    per-ruling ratio 1.08, centre lines ≤ 14 mm off Φ (measured); the unanchored
+    centre lines drift up to 34 mm off and the ratio is 2.06."""
+    from fabkit import patterns
+    from fabkit.geometry.surface import Surface
+
+    s = Surface.load(DATA / "meshes" / "inspired_mesh.obj", units="m")
+    cs = patterns.parallel_transport(s, width=0.6).curves
+    cv = s.curvature(estimator="jet")
+    td = S.tangent_developable(s, cs, width=1.2)
+    assert len(td) > 20
+    f = np.linspace(0.0, 1.0, 9)
+    medians, centre = [], 0.0
+    for t in td:
+        c = np.asarray(t.center)
+        lc = s.locate(c)
+        centre = max(centre, float(np.asarray(lc.distance).max()))
+        ratios = []
+        for end in (np.asarray(t.left), np.asarray(t.right)):
+            v = np.linalg.norm(end - c, axis=1)
+            pts = c[:, None] + f[None, :, None] * (end - c)[:, None]
+            d = np.asarray(s.locate(pts.reshape(-1, 3)).distance).reshape(len(c), -1).max(1)
+            kn = np.abs(cv.at(lc.faces, lc.barycentric).normal_curvature((end - c) / v[:, None]))
+            bound = 0.5 * kn * v ** 2
+            ok = bound > 1e-3 * 1.2  # rulings whose bound is above the mesh's faceting
+            ratios.append(d[ok] / bound[ok])
+        r = np.concatenate(ratios)
+        if len(r):
+            medians.append(float(np.median(r)))
+    assert len(medians) > 20
+    assert 0.7 < float(np.median(medians)) < 1.4
+    assert centre < 0.025

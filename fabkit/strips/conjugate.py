@@ -35,6 +35,10 @@ CONJUGATE = ("smooth", "discrete", "curvature")
 #: Default kernel width of :func:`smooth_conjugate`, in mean edge lengths of the mesh.
 CONJUGATE_BANDWIDTH = 2.0
 
+#: Default ``anchor`` of :func:`fabkit.strips.tangent_developable`, in kernel widths:
+#: the panels' centre lines held to Φ over longer stretches (:func:`smooth_conjugate`).
+TANGENT_ANCHOR = 2.0
+
 
 def smooth_conjugate(surface: Surface, curve: SurfaceCurve, bandwidth: float | None = None,
                      anchor: float | None = None,
@@ -76,13 +80,15 @@ def smooth_conjugate(surface: Surface, curve: SurfaceCurve, bandwidth: float | N
         edge length.
     anchor : float, optional
         In kernel widths: over longer stretches the centre line stays on Φ, and the
-        slope that leaves tilts the planes. Default None: δ is the zero-mean integral
-        of the slope, which drifts (12–37 mm on libigl's roof, the floor of the
-        deviation at narrow widths). There, at 0.8 m panels, ``anchor=1`` keeps the
-        centre within 8 mm and halves the deviation (6.4 → 3.1 % of the median width;
-        worst panel 3.1 → 1.8 % of its own), but the seam gaps / overlaps rise from
-        2.1 / 1.0 % to 3.3 / 1.6 % and rulings on a jittered cylinder move 0.9° off the
-        generators (0.01° without); hence not the default yet.
+        slope that leaves tilts the planes. None (the default here): δ is the zero-mean
+        integral of the slope, which drifts (12–37 mm on libigl's roof, the floor of
+        the deviation at narrow widths); :func:`fabkit.strips.tangent_developable`
+        passes :data:`TANGENT_ANCHOR` (2). Measured on the roof, 1.2 m panels, None →
+        2: the centre within 34 → 14 mm of Φ, the worst panel's deviation 3.3 → 2.5 %
+        of its own width (secant 2.5 → 1.5 %), its ratio to the geometric minimum
+        κ_n·v²/2 of a straight ruling 2.0 → 1.2 in the median, seam gaps 1.6 → 1.8 %
+        of the width; rulings on a jittered cylinder's circles stay within 0.01° of
+        the generators (an oblique curve: up to 0.9° at ``anchor=1``).
 
     Returns
     -------

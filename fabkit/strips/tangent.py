@@ -21,6 +21,7 @@ from fabkit.errors import GeometryError, InvalidInput
 from fabkit.strips.checks import _check_curve, _check_threshold, _check_width, _diagnose, _frame
 from fabkit.strips.conjugate import (
     CONJUGATE,
+    TANGENT_ANCHOR,
     conjugate_rulings,
     discrete_developable,
     smooth_conjugate,
@@ -96,7 +97,7 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
                         optimize: bool | str = True, weights: dict[str, float] | None = None,
                         max_nfev: int = 50, spacing: float | str | None = "auto",
                         split_at_breakpoints: bool = True, gaps: str = "cut",
-                        anchor: float | None = None, placement: str = "tangent",
+                        anchor: float | None = TANGENT_ANCHOR, placement: str = "tangent",
                         rows: Any = None, fill: str | None = None) -> list[Strip]:
     """Developable panels circumscribed to Φ along the even geodesics (paper 1, §3.1).
 
@@ -192,10 +193,12 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
         the panel and starts the next after the hole; ``"fill"`` is the paper's
         interpolation (with the turning-rate limit and, under ``optimize="trim"``, the
         free step 4 for those panels).
-    anchor : float, optional
+    anchor : float or None
         With ``conjugate="smooth"``: hold the panel's centre line to Φ over this many
-        kernel widths (:func:`smooth_conjugate`); default None, the zero-mean integral
-        of the polyline's slope, which drifts off Φ by centimetres on long curves.
+        kernel widths (:func:`fabkit.strips.conjugate.smooth_conjugate`); default
+        :data:`~fabkit.strips.conjugate.TANGENT_ANCHOR` (2). ``None``: the zero-mean
+        integral of the polyline's slope, which drifts off Φ by centimetres on long
+        curves (the deviation then does not fall with the width).
     placement : {"tangent", "secant", "fit"}
         ``"tangent"`` (default): the panel touches Φ along its curve (the paper's Ψ_i);
         ``"secant"``: each panel is offset along its own normals by the midpoint of its
