@@ -180,3 +180,13 @@ def test_tangent_developable_panels_come_out_as_wide_as_asked(run, tmp_path):
     assert 0.8 * 1000.0 <= np.median(widths) <= 1.2 * 1000.0
     assert not rep["dropped"]
     assert rep["coverage"]["panel_coverage"] >= 0.85
+    # each panel's deviation in its row; straight rulings tangent to a hypar (κ_n up to
+    # 0.24 /m) leave it by 2-4 % of a 1 m width (measured 2.1-3.6 %), so the report says
+    # how narrow the panels would have to be for 1 %: 0.01·w²/deviation of the tightest
+    # panel (measured 274 mm; a run at 273 mm: every panel within 1.16 %, median 0.80 %)
+    share = [p["deviation_max"] / p["width"] for p in rep["panels"]]
+    assert min(share) > 0.01
+    (note,) = [n for n in rep["notes"] if "of its panel's width" in n]
+    want = min(0.01 * p["width"] ** 2 / p["deviation_max"] for p in rep["panels"])
+    assert f"about {want:.4g} mm wide" in note
+    assert 0.1 * 1000.0 < want < 0.5 * 1000.0

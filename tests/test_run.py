@@ -148,3 +148,19 @@ def test_batch_on_local_dask_cluster(tmp_path):
     r2 = json.loads((tmp_path / "dask" / "d2" / "report.json").read_text())
     assert r1["summary"]["fold_range_deg"][1] == pytest.approx(150.0)
     assert r2["summary"]["fold_range_deg"][1] == pytest.approx(140.0)
+
+
+def test_the_deviation_note_names_the_worst_share_and_the_width_for_it():
+    """_deviation_note: the panel with the largest deviation / width is named; the width
+    for 1 % is the least 0.01·w²/deviation over the panels (deviation ∝ w² for straight
+    rulings tangent to the surface); no note when every panel is within 1 %."""
+    from fabkit.run.panels import _deviation_note
+
+    rows = [{"id": "S0", "width": 1000.0, "deviation_max": 20.0},   # 2 %, 500 mm
+            {"id": "S1", "width": 500.0, "deviation_max": 8.0},     # 1.6 %, 312.5 mm
+            {"id": "S2", "width": 800.0, "deviation_max": None}]
+    note = _deviation_note(rows)
+    assert note is not None and "2 % of its panel's width (S0" in note
+    assert "about 312.5 mm wide" in note
+    assert _deviation_note([{"id": "S0", "width": 1000.0, "deviation_max": 9.9}]) is None
+    assert _deviation_note([]) is None

@@ -216,10 +216,11 @@ def _previews(job: Any, od: Any, design: Any, strips: list[Any], flats: list[Any
     return images
 
 
-def _panel_rows(strips: list[Any], flats: list[Any], table: Any
+def _panel_rows(strips: list[Any], flats: list[Any], table: Any, ev: Any
                 ) -> tuple[list[dict[str, Any]], dict[str, Any]]:
-    """One report row per panel (size, |K|, clipping, strain, in-plane bending); the
-    per-panel §4 checks by id."""
+    """One report row per panel (size, |K|, deviation, clipping, strain, in-plane
+    bending); the per-panel §4 checks by id."""
+    dev = {p.id: p.deviation_max for p in ev.panels}
     strain: dict[str, float] = {}
     ids = {s.id for s in strips}
     for flat in flats:
@@ -232,6 +233,7 @@ def _panel_rows(strips: list[Any], flats: list[Any], table: Any
                "width": float(np.median(strip.widths)),
                "length": float(np.sum(np.linalg.norm(np.diff(strip.center, axis=0), axis=1))),
                "abs_gaussian_max": strip.meta.get("abs_gaussian_max"),
+               "deviation_max": dev.get(strip.id),
                "clipped_rulings": int(strip.meta.get("clipped_rulings", 0)),
                "max_strain": strain.get(strip.id)}
         if "snap_max" in strip.meta:
@@ -244,6 +246,28 @@ def _panel_rows(strips: list[Any], flats: list[Any], table: Any
             row["in_plane_stress"] = chk.in_plane
         rows.append(row)
     return rows, checks
+
+
+def _deviation_note(panels: list[dict[str, Any]], share: float = 0.01) -> str | None:
+    """Where a panel leaves the surface by more than ``share`` of its own width: how wide
+    the panels could be for that. A straight ruling tangent to the surface leaves it by
+    κ_n·v²/2 at distance v (paper 1 §3.1: every ruling of a tangent-developable or
+    binormal panel touches Φ at its curve; a secant panel by about half that), so the
+    deviation as a share of the width falls in proportion to the width; the facets of a
+    coarse mesh add a floor this does not see (hence "about")."""
+    rows = [r for r in panels if r.get("deviation_max") and r.get("width")]
+    if not rows:
+        return None
+    worst = max(rows, key=lambda r: r["deviation_max"] / r["width"])
+    if worst["deviation_max"] <= share * worst["width"]:
+        return None
+    fit = min(share * r["width"] ** 2 / r["deviation_max"] for r in rows)
+    return (f"the largest deviation from the surface is "
+            f"{100 * worst['deviation_max'] / worst['width']:.3g} % of its panel's width "
+            f"({worst['id']}: {worst['deviation_max']:.4g} mm at {worst['width']:.4g} mm); "
+            f"straight rulings leave a curved surface by κ_n·v²/2, so the share falls with "
+            f"the width: {100 * share:.3g} % would need panels about "
+            f"{fit:.4g} mm wide or narrower here")
 
 
 def _coverage(job: Any, design: Any, ev: Any, pc: dict[str, Any], notes: list[str]
@@ -291,7 +315,10 @@ def _report(job: Any, design: Any, strips: list[Any], flats: list[Any], sheets: 
     pat, surface, width, sg = design.pattern, design.surface, design.width, design.segmentation
     scale = mm_per(job.units)
     notes = list(design.notes)
-    panels, checks = _panel_rows(strips, flats, table)
+    panels, checks = _panel_rows(strips, flats, table, ev)
+    note = _deviation_note(panels)
+    if note:
+        notes.append(note)
     if job.pattern.method == "level-set" and checks:
         kg_max = max(c.geodesic_curvature for c in checks.values())
         notes.append(f"level-set curves are not geodesics: centre-line geodesic curvature up "
