@@ -45,7 +45,20 @@ def test_fill_covers_every_bare_stretch_of_the_even_curves(igloo):
     fills = [t for t in td if t.meta.get("fill")]
     tan = [t for t in td if not t.meta.get("fill")]
     assert fills and [t.id for t in td] == [f"S{i}" for i in range(len(td))]
-    assert [t.id for t in tan] == [t.id for t in bare]      # the tangent panels unchanged
+    # the tangent panels are those of the run without fills, less the rulings left to
+    # the fills (passing their seam curves far off where a binormal ruling meets them)
+    def spans(ts):
+        out: dict[tuple[int, int], list[tuple[float, float]]] = {}
+        for t in ts:
+            cut = t.meta["cut"]
+            out.setdefault((t.meta["curve_index"], t.meta["piece"]), []).append(
+                cut["spans"][cut["index"]])
+        return out
+    before, after = spans(bare), spans(tan)
+    for key, sp in after.items():
+        for a, b in sp:
+            assert any(a0 - 1e-9 <= a and b <= b0 + 1e-9 for a0, b0 in before[key]), key
+    assert len(tan) >= len(bare) - 3
     assert td.index(fills[0]) == len(tan)                   # fills come after them
     wt = float(np.median(np.concatenate([t.widths for t in tan])))
     at_seam = [t.meta["trim"][side] == "neighbour" for t in fills
@@ -130,3 +143,27 @@ def test_a_fill_the_material_does_not_take_is_left_out_not_fatal():
     assert [r["id"] for r in table.to_dict()["rows"]] == ["S0"]
     with pytest.raises(NotAdmissible, match="not admissible"):
         _admissibility([flat, _panel(1 / 150.0, False, "S1")], mat, job, 100.0, [])
+
+
+def test_fills_take_the_rulings_that_pass_their_seam_far_off_the_roof():
+    """libigl's roof (metres) at 2.5 m, evolution pattern: the tangent rulings near the
+    threshold are long (half the width / sin θ) and pass their seam curve far off Φ
+    (κ_n·v²/2); where the binormal ruling of the same sample meets it they are left to
+    the fill. Measured: the largest gap at a seam between a tangent piece and a fill
+    126 → 48 mm, overlap 24 mm, the largest deviation 307 → 143 mm (12 → 5.7 % of the
+    width); through the CLI on the refined roof the overlap 642 → 8 mm."""
+    s = Surface.load(Path(__file__).parent / "data" / "meshes" / "inspired_mesh.obj",
+                     units="m")
+    pat = patterns.evolve(s, width=1.25)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        td = S.strips_from_pattern(s, pat, 2.5, method="tangent-developable", fill="binormal")
+    assert sum(t.meta.get("deleted_missed", 0) for t in td if not t.meta.get("fill")) > 0
+    ev = S.evaluate(td, s)
+    by = {t.id: t for t in td}
+    mixed = [sm for sm in ev.seams
+             if bool(by[sm.a].meta.get("fill")) != bool(by[sm.b].meta.get("fill"))]
+    assert mixed
+    assert max(sm.max_gap for sm in mixed) < 0.04 * 2.5
+    assert max(sm.max_overlap for sm in mixed) < 0.04 * 2.5
+    assert ev.deviation_max < 0.08 * 2.5

@@ -77,6 +77,12 @@ MIN_PIECE_RULINGS = 5
 #: 19's goal of 1e-6).
 UNRESOLVED_K = 1e-7
 
+#: With ``fill="binormal"``: a tangent ruling that passes its seam curve farther than
+#: MISS_RATIO × the binormal ruling of its sample + MISS_FLOOR × the curves' spacing (or
+#: misses it where the binormal reaches it) is deleted, and the fill takes the stretch.
+MISS_RATIO = 2.0
+MISS_FLOOR = 0.05
+
 #: Under ``gaps="cut"``, a RuntimeWarning names the curves when more than this share
 #: of the even curves' length (the goals' 1 % of issue 19) is left without panel.
 UNCOVERED_WARN = 0.01
@@ -229,8 +235,14 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
         other panels (``meta["fill"] = "binormal"``, ``meta["span"]`` in arc length of
         the guiding curve, ``meta["guide_length"]``). They are not developable (K =
         −τ_g², as large as Φ's |K| along an asymptotic direction): §4 decides whether
-        the material takes them. Needs ``width``. None (default): the stretches stay
-        bare (a RuntimeWarning names them).
+        the material takes them. The fill also takes the tangent rulings that pass
+        their seam curve farther off than :data:`MISS_RATIO` (2) × the binormal ruling
+        of the same sample + :data:`MISS_FLOOR` (5 %) of the spacing, or miss it where
+        that ruling meets it (long oblique rulings near the threshold, κ_n·v²/2 off Φ;
+        ``meta["deleted_missed"]``), where the stretch is long enough for a fill
+        (libigl's roof at 2.5 m through the CLI: seam gap / overlap 565 / 642 → 75 / 8
+        mm). Needs ``width``. None (default): the stretches stay bare (a RuntimeWarning
+        names them).
 
     Returns
     -------
@@ -310,7 +322,8 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
             hp = max(h, piece.length / MAX_AUTO_RULINGS) if (h is not None and auto) else h
             guide = resample_for_panels(surface, piece, hp) if hp is not None else piece
             got = _tangent_developable_one(surface, cs, i, guide, w, thr, conjugate, mode, wts,
-                                           nfev, len(out), gaps, k_ref, anchor, nbrs)
+                                           nfev, len(out), gaps, k_ref, anchor, nbrs,
+                                           fill if w is not None else None)
             for st, plan in got:
                 st.meta["row"] = ri
                 st.meta["piece"] = j
@@ -469,7 +482,7 @@ def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: Sur
                              optimize: str | None, weights: dict[str, float], max_nfev: int,
                              first_id: int, gaps: str, k_ref: float,
                              anchor: float | None = None, candidates: list[int] | None = None,
-                             ) -> list[tuple[Strip, TrimPlan]]:
+                             fill: str | None = None) -> list[tuple[Strip, TrimPlan]]:
     sid = f"S{first_id}"
     T, N, B = _frame(curve)
     p = np.asarray(curve.points, dtype=np.float64)
@@ -501,6 +514,14 @@ def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: Sur
     # regression through it, the "weird" rulings of §3.1) are deleted too: filled
     # (gaps="fill") or cut out (gaps="cut", each run of kept rulings its own panel).
     n_singular = 0
+    n_missed = 0
+    # With binormal fills: how far the binormal ruling of each sample passes from the
+    # seam curves (step 3's measure); a tangent ruling that misses them by far more is
+    # left to the fill (below)
+    mb: dict[float, NDArray[np.float64]] | None = None
+    if fill == "binormal" and gaps == "cut":
+        mb = {}
+        _trim(p, B, s, cs, sides, spacing, width, math.pi / 2, i, True, miss=mb)
     runs = [(0, k)]
     turned = 0.0  # largest turn of a ruling by discrete_developable (radians)
     n_unresolved = 0
@@ -520,7 +541,8 @@ def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: Sur
                            N[a:b]).gaussian_curvature()
                 if conjugate == "smooth":  # (the others are noise-limited: cut all)
                     unresolved[a:b] = np.abs(kc) > UNRESOLVED_K * k_ref
-        v, has, trim = _trim(p, r, s, cs, sides, spacing, width, thr, i, gaps == "cut")
+        mr: dict[float, NDArray[np.float64]] = {}
+        v, has, trim = _trim(p, r, s, cs, sides, spacing, width, thr, i, gaps == "cut", mr)
         sing = np.zeros(k, bool)
         for a, b in runs:
             sing[a:b] = Strip(p[a:b], p[a:b] + v[1.0][a:b, None] * r[a:b],
@@ -530,6 +552,27 @@ def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: Sur
         if gaps == "cut":
             n_unresolved += int((unresolved & keep & ~sing).sum())
             sing |= unresolved & keep
+        if mb is not None:
+            # A straight ruling leaves Φ by κ_n·v²/2: an oblique one (near the threshold,
+            # long) passes its seam curve far off Φ where the binormal ruling of the same
+            # sample meets it (libigl's roof at 2.5 m: 580 mm off, 642 mm overlap with the
+            # fill beside it); such rulings go to the fill
+            missed = np.zeros(k, bool)
+            for sg, m in mb.items():
+                if sg in mr:
+                    missed |= np.isfinite(m) & (mr[sg] > MISS_RATIO * m
+                                                + MISS_FLOOR * spacing[sg])
+            missed &= keep & ~sing
+            # only where the fill will stand: a hole it would be too short for
+            # (FILL_MIN) stays tangent (bare, it lost 1-3 % of the coverage on the hypar
+            # and the minimal surface)
+            gone = ~keep | sing | missed
+            for a, b in _runs(gone, 1):
+                a0, b0 = max(a - 1, 0), min(b + 1, k)
+                if missed[a:b].any() and s[b0 - 1] - s[a0] < FILL_MIN * (width or 0.0):
+                    missed[a:b] = False
+            n_missed += int(missed.sum())
+            sing |= missed
         if not sing.any() or (gaps == "fill" and int((keep & ~sing).sum()) < 2):
             break
         keep &= ~sing
@@ -559,7 +602,7 @@ def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: Sur
         "deleted_rulings": int((~keep).sum()), "deleted_mask": ~keep,
         "deleted_by_threshold": n_threshold, "deleted_singular": n_singular,
         "rate_limited_rulings": n_limited, "discrete_turn_max": turned,
-        "deleted_unresolved": n_unresolved,
+        "deleted_unresolved": n_unresolved, "deleted_missed": n_missed,
         "cut": {"pieces": len(runs), "rulings": [(int(a), int(b)) for a, b in runs],
                 "spans": [(float(s[a]), float(s[b - 1])) for a, b in runs],
                 "uncovered_length": float(s[-1] - s[0]) - covered,

@@ -70,6 +70,7 @@ def _seam_curves(cs: list[Any], i: int, p: NDArray[np.float64], B: NDArray[np.fl
 def _trim(p: NDArray[np.float64], r: NDArray[np.float64], s: NDArray[np.float64],
           cs: list[Any], sides: dict[float, int], spacing: dict[float, float],
           width: float | None, thr: float, i: int, clip: bool = True,
+          miss: dict[float, NDArray[np.float64]] | None = None,
           ) -> tuple[dict[float, NDArray[np.float64]], dict[float, NDArray[np.bool_]],
                      dict[float, str]]:
     """Step 3: ruling parameters ``v`` of the trim points on the left (+1) and right (−1).
@@ -77,7 +78,8 @@ def _trim(p: NDArray[np.float64], r: NDArray[np.float64], s: NDArray[np.float64]
     At the point of each ruling closest to the neighbour geodesic on that side; where a
     ruling does not reach it (beyond its ends, or passing far from it) ``v`` is
     interpolated along the curve; a side without neighbour is trimmed at ``width/2`` or
-    mirrors the other side.
+    mirrors the other side. With ``miss`` (a dict, filled here): by side with a
+    neighbour, how far each ruling passes from it (inf where it does not reach it).
     """
     k = len(p)
     v: dict[float, NDArray[np.float64]] = {}
@@ -90,6 +92,8 @@ def _trim(p: NDArray[np.float64], r: NDArray[np.float64], s: NDArray[np.float64]
             vv, dist, at_end = _line_polyline(p, r, P, sign, vmax)
             ok = np.isfinite(dist) & (dist <= 0.5 * np.abs(vv)) \
                 & ~(at_end & (dist > 1e-3 * np.abs(vv)))
+            if miss is not None:
+                miss[sign] = np.where(ok, dist, np.inf)
             if ok.any():
                 v[sign], has[sign], trim[sign] = _fill(s, vv, ok), ok, "neighbour"
                 if clip and width is not None:
