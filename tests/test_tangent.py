@@ -330,3 +330,29 @@ def test_panels_on_a_real_roof_leave_it_as_a_straight_ruling_tangent_to_it_must(
     assert len(medians) > 20
     assert 0.7 < float(np.median(medians)) < 1.4
     assert centre < 0.025
+
+
+def test_closest_segments_of_a_long_polyline_are_those_of_the_full_search():
+    """_segment_of searches long polylines through a k-d tree of segment midpoints,
+    bounded by the nearest vertex: the segment and its parameter must be those of the
+    search over every segment (random points around a 3,000-sample helix with noise, and
+    points exactly on its vertices, where two segments tie and the first is taken)."""
+    from fabkit.strips.polyline import _segment_of
+
+    rng = np.random.default_rng(5)
+    t = np.linspace(0.0, 6.0, 3000)
+    P = np.stack([5 * np.cos(t), 5 * np.sin(t), 0.3 * t + 0.01 * rng.standard_normal(3000)], 1)
+    X = np.concatenate([P[rng.integers(0, 3000, 600)] + 0.7 * rng.standard_normal((600, 3)),
+                        P[rng.integers(1, 2999, 50)]])
+    p0, d = P[:-1], np.diff(P, axis=0)
+    w = X[:, None] - p0[None]
+    s_all = np.clip(np.einsum("nmj,mj->nm", w, d) / np.einsum("mj,mj->m", d, d), 0.0, 1.0)
+    g = w - s_all[..., None] * d
+    dist = np.einsum("nmj,nmj->nm", g, g)
+    j, s = _segment_of(X, P)
+    assert len(X) * len(d) > 20_000                    # the k-d tree path
+    best = dist.min(axis=1)
+    assert np.allclose(dist[np.arange(len(X)), j], best, rtol=1e-12, atol=1e-24)
+    assert np.allclose(p0[j] + s[:, None] * d[j],
+                       p0[dist.argmin(1)] + s_all[np.arange(len(X)), dist.argmin(1)][:, None]
+                       * d[dist.argmin(1)], atol=1e-12)
