@@ -219,8 +219,8 @@ def _run(s, cs, w, kscale, **kw):
 
 
 def _x(a, b):
-    """``a / b`` as a ratio, or "-" where ``b`` is (almost) zero (both within 1e-9 of the
-    width: no gap or overlap to compare)."""
+    """``a / b`` as a ratio, or both values where ``b`` is (almost) zero (below 1e-9 of
+    the width: no gap or overlap to compare)."""
     return f"{a / b:.2f}x" if b > 1e-9 else f"({a:.2g}/{b:.2g})"
 
 

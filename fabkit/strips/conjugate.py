@@ -331,28 +331,21 @@ def discrete_developable(center: NDArray[np.float64], rulings: NDArray[np.float6
     done = 1e-12 * float(np.abs(f).max())  # K ∝ det²: 1e-24 of the start's
     step = 1e-7
     lam = -1.0
-    rows, cols_ = [], []
-    for m in range(5):  # the band of J: row j + d of column j, |d| ≤ 2
-        cm = np.arange(m, k, 5)
-        for d in range(-2, 3):
-            ok = (cm + d >= 0) & (cm + d < k)
-            rows.append(cm[ok] + d)
-            cols_.append(cm[ok])
-    jr, jc = np.concatenate(rows), np.concatenate(cols_)
+    # the band of J: row j + d of column j, |d| ≤ 2 (det_i depends on θ_{i−2..i+2})
+    jc = np.repeat(np.arange(k), 5)
+    jr = jc + np.tile(np.arange(-2, 3), k)
+    inb = (jr >= 0) & (jr < k)
+    jr, jc = jr[inb], jc[inb]
+    D = np.empty((5, k))
     for _ in range(int(iterations)):
         if float(np.abs(f).max()) <= done:
             break
-        vals = []
         for m in range(5):  # grouped finite differences: columns 5 apart share no row
-            cm = np.arange(m, k, 5)
             x = th.copy()
-            x[cm] += step
-            df = (det(x) - f) / step
-            for d in range(-2, 3):
-                ok = (cm + d >= 0) & (cm + d < k)
-                vals.append(df[cm[ok] + d])
-        J = sparse.csr_array((np.concatenate(vals), (jr, jc)), shape=(k, k))
-        JtJ, g = (J.T @ J).todia(), J.T @ f
+            x[m::5] += step
+            D[m] = (det(x) - f) / step
+        J = sparse.csr_array((D[jc % 5, jr], (jr, jc)), shape=(k, k))
+        JtJ, g = J.T @ J, J.T @ f
         # JᵀJ has bandwidth 4: its upper band for the banded Cholesky
         band = np.zeros((5, k))
         for d in range(5):

@@ -322,8 +322,7 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
             hp = max(h, piece.length / MAX_AUTO_RULINGS) if (h is not None and auto) else h
             guide = resample_for_panels(surface, piece, hp) if hp is not None else piece
             got = _tangent_developable_one(surface, cs, i, guide, w, thr, conjugate, mode, wts,
-                                           nfev, len(out), gaps, k_ref, anchor, nbrs,
-                                           fill if w is not None else None)
+                                           nfev, len(out), gaps, k_ref, anchor, nbrs, fill)
             for st, plan in got:
                 st.meta["row"] = ri
                 st.meta["piece"] = j
@@ -519,7 +518,7 @@ def _tangent_developable_one(surface: Surface, cs: list[Any], i: int, curve: Sur
     # seam curves (step 3's measure); a tangent ruling that misses them by far more is
     # left to the fill (below)
     mb: dict[float, NDArray[np.float64]] | None = None
-    if fill == "binormal" and gaps == "cut":
+    if fill == "binormal":           # (checked: with gaps="cut" and a width)
         mb = {}
         _trim(p, B, s, cs, sides, spacing, width, math.pi / 2, i, True, miss=mb)
     runs = [(0, k)]

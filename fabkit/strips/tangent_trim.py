@@ -149,8 +149,7 @@ def _binormal_fills(surface: Surface, cs: list[Any], candidates: list[int] | Non
         a = max(a, r1)
     if a < k:
         holes.append((a, k))
-    u = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(guide.points, axis=0),
-                                                       axis=1))])
+    u = np.asarray(guide.arc_length)
     out = []
     for a, b in holes:
         a0, b0 = max(a - 1, 0), min(b + 1, k)
