@@ -164,3 +164,27 @@ def test_the_deviation_note_names_the_worst_share_and_the_width_for_it():
     assert "about 312.5 mm wide" in note
     assert _deviation_note([{"id": "S0", "width": 1000.0, "deviation_max": 9.9}]) is None
     assert _deviation_note([]) is None
+
+
+def test_the_report_keeps_python_s_developer_warnings_out(tmp_path, monkeypatch):
+    """A SIGTERM during an import leaves an unclosed .pyc behind (ResourceWarning) — CI
+    once saw it printed above ``error: interrupted``; the run's own warnings still come."""
+    import warnings
+
+    import fabkit.thickening.panels as panels
+    real = panels.ThickOrigami.assembly_templates
+
+    def noisy(self, *a, **k):
+        warnings.warn("unclosed file <_io.BufferedReader name='x.pyc'>", ResourceWarning,
+                      stacklevel=2)
+        warnings.warn("old API", DeprecationWarning, stacklevel=2)
+        warnings.warn("hinge offset clipped", UserWarning, stacklevel=2)
+        return real(self, *a, **k)
+
+    monkeypatch.setattr(panels.ThickOrigami, "assembly_templates", noisy)
+    with warnings.catch_warnings(record=True) as after:
+        warnings.simplefilter("always")
+        rep = run_job(origami_job(), tmp_path / "out")
+    assert "hinge offset clipped" in rep["warnings"]
+    assert not [w for w in rep["warnings"] if "unclosed" in w or "old API" in w]
+    assert [str(w.message) for w in after] == rep["warnings"]

@@ -186,6 +186,11 @@ OUTPUT_NAMES = ("report.*", "README.txt", "parts.csv", "sheets/*", "panels.*", "
                 "segmentation.json")
 
 
+#: warning categories Python shows only to developers (unclosed files of an import the
+#: user's Ctrl-C interrupted, deprecations inside the libraries): not the user's to read
+_HIDDEN = (ResourceWarning, DeprecationWarning, PendingDeprecationWarning, ImportWarning)
+
+
 def run_job(job: Job, out: str | Path, progress: Progress | None = None) -> dict[str, Any]:
     """Run one job into ``out`` (replaced only when the run succeeds); return its report."""
     import warnings
@@ -196,6 +201,8 @@ def run_job(job: Job, out: str | Path, progress: Progress | None = None) -> dict
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
+            for quiet in _HIDDEN:  # what Python hides by default stays hidden
+                warnings.simplefilter("ignore", quiet)
             with OutputDir(out, claims=OUTPUT_NAMES) as od:
                 report, images = _kind_runner(job.kind)(job, od, stages)
                 report["job"] = job.model_dump(exclude={"base_dir"})
