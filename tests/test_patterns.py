@@ -410,3 +410,35 @@ def test_whole_surface_and_band_distances_agree_where_the_evolution_reads_them()
     assert _distance_domain(s, src.length, 0.99 * float(s.area) / src.length, band) == band
     assert _distance_domain(s, src.length, 0.02 * float(s.area) / src.length,
                             0.4 * float(s.area) / src.length) is None
+
+
+def test_bare_regions_start_one_width_beside_the_curves_already_laid():
+    """The half tunnel (negatively curved, a hole): the first evolution leaves flanks
+    bare. Each region's evolution starts from the row one width from the curves beside
+    it, as the evolution's own next row would (before: from the region's middle, 2
+    widths from curve 37 at 1.5 m panels, a 925 mm seam gap). With ``alternate`` the
+    source row's parity is the other of its neighbour's (a seam beside a carrying row,
+    a carrying row beside a seam) and an empty row keeps the groups apart."""
+    from pathlib import Path
+
+    from fabkit.geometry.surface import Surface
+    from fabkit.patterns.coverage import evolve_covering
+    from fabkit.patterns.metrics import curve_distance
+    s = Surface.load(Path(__file__).parent / "data" / "meshes" / "halftunnel.off", units="m")
+    w = 0.75
+    pat = evolve_covering(s, w, alternate=True)
+    cs, rows = pat.curves, pat.params["rows"]
+    row_of = {i: r for r, row in enumerate(rows) for i in row}
+    beside = [k for k, c in enumerate(cs) if "beside" in c.meta]
+    assert len(beside) >= 3
+    for k in beside:
+        j = cs[k].meta["beside"]
+        first = min(i for i in range(len(cs))
+                    if cs[i].meta.get("continuation") == cs[k].meta["continuation"])
+        assert j < first
+        # distance to the curves laid before the region's (the nearest at each sample)
+        d = np.min([curve_distance(cs[k].points, cs[k].normals, cs[i])[0]
+                    for i in range(first)], axis=0)
+        assert 0.85 * w < np.median(d) < 1.15 * w, (k, j, np.median(d) / w)
+        assert (row_of[k] - row_of[j]) % 2 == 1
+        assert rows[row_of[first] - 1] == []  # no neighbour of the group before it

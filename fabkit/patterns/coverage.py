@@ -259,14 +259,8 @@ def uncovered_regions(surface: Surface, curves: list[SurfaceCurve], width: float
     """Edge-connected sets of faces none of whose corners is within half a panel width
     of a curve (``width``, or the curve's ``meta["panel_width"]`` for a filler; a
     curve's free ends do not cover past them), largest area first."""
-    V = surface.vertices
-    d = np.full(len(V), np.inf)  # distance in half panel widths (a filler is narrower)
-    for c in curves:
-        di, foot = curve_distance(V, surface.vertex_normals, c)
-        a, b = c.meta.get("ends_on_boundary") or end_on_boundary(surface, c)
-        end = ((foot <= 1e-9) & (not a)) | ((foot >= len(c) - 1 - 1e-9) & (not b))
-        di[end] = np.inf
-        d = np.minimum(d, di / (0.5 * float(c.meta.get("panel_width") or width)))
+    d, _ = _distance_to_curves(surface, surface.vertices, surface.vertex_normals, curves,
+                               width)
     near = np.asarray(d <= 1.0)
     bare = np.asarray(~near[surface.faces].any(axis=1), dtype=bool)
     unc = np.nonzero(bare)[0]
@@ -283,6 +277,84 @@ def uncovered_regions(surface: Surface, curves: list[SurfaceCurve], width: float
     fa = surface.face_areas[unc]
     area = np.bincount(lab, weights=fa, minlength=n)
     return [unc[lab == j] for j in np.argsort(-area, kind="stable")]
+
+
+def _distance_to_curves(surface: Surface, points: NDArray[np.float64],
+                        normals: NDArray[np.float64], curves: list[SurfaceCurve],
+                        width: float, free_ends: bool = True
+                        ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Distance of each point to the nearest curve in half panel widths (``width``, or
+    a filler's narrower ``meta["panel_width"]``; with ``free_ends`` a curve's free ends
+    do not reach past them), and the index of that curve (−1 where none reaches)."""
+    d = np.full(len(points), np.inf)
+    near = np.full(len(points), -1, dtype=np.int64)
+    for k, c in enumerate(curves):
+        di, foot = curve_distance(points, normals, c)
+        if free_ends:
+            a, b = c.meta.get("ends_on_boundary") or end_on_boundary(surface, c)
+            end = ((foot <= 1e-9) & (not a)) | ((foot >= len(c) - 1 - 1e-9) & (not b))
+            di[end] = np.inf
+        di = di / (0.5 * float(c.meta.get("panel_width") or width))
+        closer = di < d
+        d[closer] = di[closer]
+        near[closer] = k
+    return d, near
+
+
+def _aligned_source(surface: Surface, sub: Surface, vmap: NDArray[np.int64],
+                    curves: list[SurfaceCurve], width: float, tolerance: float
+                    ) -> tuple[SurfaceCurve, int] | None:
+    """The next row beside the curves already laid, inside a bare region: the geodesic
+    fitted to the level set at one ``width`` from the nearest curves (what the evolution
+    itself takes as the next row, §2.2), so the region's strips meet the strips beside
+    it instead of starting from the region's middle; and the index of the curve it
+    was laid beside. None where the region holds no such level set a width long (a
+    band narrower than a strip, a region away from every curve)."""
+    from fabkit.geometry.distance import DistanceField
+    d, near = _distance_to_curves(surface, surface.vertices[vmap],
+                                  surface.vertex_normals[vmap], curves, width,
+                                  free_ends=False)
+    if not np.isfinite(d).all():
+        return None
+    fld = DistanceField(sub, 0.5 * width * d)
+    levels = [lv for lv in fld.isolines(width) if lv.length >= width]
+    if not levels:
+        return None
+    level = max(levels, key=lambda lv: lv.length)
+    try:
+        fitter = _Fitter(sub, fld, width, width, tolerance, 2.0 * sub.diagonal, 40)
+        fitted = _fit_curve(sub, fitter, level, max(0.05 * width, 3 * sub.mean_edge_length),
+                            200, {"generation": 0, "component": 0, "side": "source"})
+    except (InvalidInput, GeometryError):
+        return None
+    if fitted.length < width:
+        return None
+    # the curve it was laid beside: the nearest one at most of its samples
+    loc_v = sub.faces[fitted.faces]
+    kk = near[loc_v[np.arange(len(loc_v)), np.argmax(fitted.barycentric, axis=1)]]
+    kk = kk[kk >= 0]
+    if kk.size == 0:
+        return None
+    src = SurfaceCurve(fitted.points, fitted.faces, fitted.barycentric, fitted.tangents,
+                       fitted.normals, fitted.hit_boundary, fitted.breakpoints,
+                       {**fitted.meta, "method": "region_source_beside"})
+    return src, int(np.bincount(kk).argmax())
+
+
+def _separator(rows: list[list[int]], fill_rows: list[list[int]], beside: int,
+               src_index: int) -> list[list[int]]:
+    """Empty rows to put before a region's rows (``alternate``): at least one, so its
+    first row is no neighbour of the last row before it, and two where that gives the
+    region's source row the parity it needs — a carrying (even) row beside a seam row,
+    a seam row beside a carrying one (a region laid from its middle: carrying)."""
+    src_row = next((j for j, r in enumerate(fill_rows) if src_index in r), 0)
+    if beside >= 0:
+        row_of = next(j for j, r in enumerate(rows) if beside in r)
+        want = 0 if row_of % 2 == 1 else 1
+    else:
+        want = 0
+    pad = 1 if (len(rows) + 1 + src_row) % 2 == want else 2
+    return [[] for _ in range(pad)]
 
 
 def _region_info(surface: Surface, faces: NDArray[np.int64], reason: str) -> dict[str, Any]:
@@ -356,8 +428,12 @@ def _region_source(sub: Surface, width: float) -> SurfaceCurve | None:
 def evolve_covering(surface: Surface, width: float, *, tolerance: float = 0.07,
                     source: SurfaceCurve | None = None, target: float = 0.95,
                     max_rounds: int = 4, max_regions: int = 12,
-                    max_curves: int = 500) -> Pattern:
+                    max_curves: int = 500, alternate: bool = False) -> Pattern:
     """Evolution (§2.2) that continues into what the first evolution left bare.
+
+    A bare region's evolution starts from a source geodesic through the region's middle
+    (:func:`_region_source`), or with ``alternate`` from the next row beside the curves
+    already laid (below).
 
     Parameters
     ----------
@@ -374,12 +450,26 @@ def evolve_covering(surface: Surface, width: float, *, tolerance: float = 0.07,
         Continuation rounds, and regions tried per round.
     max_curves : int
         Curves at most over all evolutions.
+    alternate : bool
+        The curves of even rows carry panels that reach the curves beside them
+        (tangent-developable panels, two spacings wide). A region's evolution then
+        starts from the next row beside the curves already laid (the geodesic fitted to
+        the level set one ``width`` from them, in the region: what the evolution itself
+        takes as its next row), a seam row beside a carrying one, a carrying row beside
+        a seam, and its rows are kept apart from the rows before them by one or two
+        empty rows (for that parity); so its panels reach the curve they were laid
+        beside instead of stopping half a panel short of it (from the region's middle,
+        on the half tunnel at 1.5 m panels: 2 spacings from curve 37, a 925 mm gap).
+        A region holding no such row (a band narrower than a strip) starts from its
+        middle. Binormal panels (each curve a panel one spacing wide) do not need it:
+        there the region's middle covers it as well (half tunnel 0.884 vs 0.880).
 
     Returns
     -------
     Pattern
         The curves of all evolutions: the first one's rows, then one row group per
-        region (``params["rows"]``). ``metrics`` are the first evolution's widths plus
+        region (``params["rows"]``; a region's source row laid beside curve ``j`` has
+        ``meta["beside"] = j``). ``metrics`` are the first evolution's widths plus
         ``coverage``/``gap_area``/``gaps`` over all curves; ``metrics["continuation"]``
         lists each region filled (area, curves, coverage after) and
         ``metrics["uncovered"]`` each region left bare with the reason.
@@ -427,9 +517,16 @@ def evolve_covering(surface: Surface, width: float, *, tolerance: float = 0.07,
             fill_rows: list[list[int]] = []
             fill_nw: list[Any] = []
             w_fill = width
+            beside = -1  # the curve the region's source row was laid beside
+            src_sub: SurfaceCurve | None
             try:
-                sub, _ = sub_surface(surface, grown, name=f"{surface.name}-gap")
-                src_sub = _region_source(sub, 0.5 * width if sliver else width)
+                sub, vmap = sub_surface(surface, grown, name=f"{surface.name}-gap")
+                aligned = (_aligned_source(surface, sub, vmap, curves, width, tolerance)
+                           if alternate and not sliver else None)
+                if aligned is not None:
+                    src_sub, beside = aligned
+                else:
+                    src_sub = _region_source(sub, 0.5 * width if sliver else width)
             except (InvalidInput, GeometryError) as exc:
                 failed.append((reg, "no strip fits: " + " ".join(str(exc).split())))
                 continue
@@ -465,13 +562,18 @@ def evolve_covering(surface: Surface, width: float, *, tolerance: float = 0.07,
                 failed.append((reg, f"no strip fits: {why}"))
                 continue
             k0 = len(curves)
-            for c in fill:
+            i_src = int(pat.params.get("source_index", 0)) if pat is not None else 0
+            for i, c in enumerate(fill):
                 meta = {**c.meta, "continuation": len(filled) + 1}
                 if w_fill < width:
                     meta["panel_width"] = w_fill
+                if i == i_src and beside >= 0:
+                    meta["beside"] = beside  # laid one width from that curve
                 curves.append(SurfaceCurve(c.points, grown[np.asarray(c.faces)],
                                            c.barycentric, c.tangents, c.normals,
                                            c.hit_boundary, c.breakpoints, meta))
+            if alternate:
+                rows.extend(_separator(rows, fill_rows, beside, i_src))
             rows.extend([[k0 + i for i in r] for r in fill_rows])
             nws.extend(fill_nw)
             filled.append({"round": rnd + 1, "area": area, "curves": len(fill),

@@ -201,7 +201,7 @@ def _design_at(job: Job, model: Any, surface: Any, width: float,
         if job.pattern.method == "evolution":
             return evolve_covering(surface, spacing, tolerance=tau, source=src,
                                    target=job.pattern.coverage,
-                                   max_curves=job.pattern.max_curves)
+                                   max_curves=job.pattern.max_curves, alternate=tdev)
         if job.pattern.method == "segmented":
             from fabkit.patterns.segmentation import segment
             seg = _solve(lambda: segment(surface, width=spacing, tolerance=tau, source=src),
