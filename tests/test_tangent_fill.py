@@ -96,6 +96,23 @@ def test_fill_covers_every_bare_stretch_of_the_even_curves(igloo):
         assert holes <= 0.25 * W + 0.05 * W, key
 
 
+def test_fills_meet_their_neighbours_as_closely_as_the_tangent_panels_do(igloo):
+    """The fills' trims are in the joint trim (step 4) with the tangent panels': their
+    facing edges are tied across the seam curves like two tangent panels' are. On the
+    igloo at 300 mm the worst seam gap beside a fill was 10.6 % of the width against
+    6.7 % between tangent panels (trimmed at the seam curve alone); now 5.8 / 6.0 %."""
+    from fabkit.strips.strip import evaluate
+    s, _, runs = igloo
+    td, _ = runs["binormal"]
+    ev = evaluate(td, s)
+    fill = {t.id for t in td if t.meta.get("fill")}
+    with_fill = [sm.max_gap for sm in ev.seams if sm.a in fill or sm.b in fill]
+    tangent = [sm.max_gap for sm in ev.seams if sm.a not in fill and sm.b not in fill]
+    assert len(with_fill) >= 8 and len(tangent) >= 20
+    assert max(with_fill) <= 1.2 * max(tangent), (max(with_fill) / W, max(tangent) / W)
+    assert max(sm.max_overlap for sm in ev.seams) <= 0.02 * W
+
+
 def test_fill_needs_cut_gaps_and_a_width(igloo):
     s, pat, _ = igloo
     cs = pat.curves[:3]

@@ -45,6 +45,7 @@ from fabkit.strips.tangent_trim import (
     _seam_curves,
     _sub_curve,
     _trim,
+    refill,
 )
 from fabkit.strips.trim_opt import TrimPlan, _TrimProblem, optimise_trims
 
@@ -241,8 +242,11 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
         that ruling meets it (long oblique rulings near the threshold, κ_n·v²/2 off Φ;
         ``meta["deleted_missed"]``), where the stretch is long enough for a fill
         (libigl's roof at 2.5 m through the CLI: seam gap / overlap 565 / 642 → 75 / 8
-        mm). Needs ``width``. None (default): the stretches stay bare (a RuntimeWarning
-        names them).
+        mm). Under ``optimize="trim"`` the fills' trims are in step 4's joint problem
+        with the tangent panels' (their rulings kept), so facing edges meet across
+        every seam curve alike (igloo at 300 mm: worst gap beside a fill 10.6 → 5.8 %
+        of the width, tangent | tangent 6.0 %). Needs ``width``. None (default): the
+        stretches stay bare (a RuntimeWarning names them).
 
     Returns
     -------
@@ -314,7 +318,7 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
     by_row = _check_rows(rows, len(cs))
     out: list[Strip] = []
     plans: list[TrimPlan] = []
-    fills: list[Strip] = []
+    fills: list[tuple[Strip, TrimPlan]] = []
     for ri, i, cand in _panel_curves(by_row):
         nbrs = cand if rows is not None else None     # rows: the curves beside it
         pieces = _pieces(cs[i]) if split_at_breakpoints else [cs[i]]
@@ -332,7 +336,7 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
                 fills.extend(_binormal_fills(surface, cs, nbrs, guide, [st for st, _ in got],
                                              w, {"curve_index": i, "row": ri, "piece": j}))
     if not out and fills:           # every even curve bare: binormal panels only
-        return [replace(st, id=f"S{q}") for q, st in enumerate(fills)]
+        return [replace(st, id=f"S{q}") for q, (st, _) in enumerate(fills)]
     if not out:
         raise GeometryError(
             f"no tangent-developable panel: along all {sum(len(r) for r in by_row[::2])} "
@@ -353,7 +357,11 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
                 if not st.meta["free_step"]:   # developable as measured on the new centre
                     r = discrete_developable(c, r, pl.normals)[0]
                 plans[j] = replace(pl, center=c, rulings=r)
-        trims, report = optimise_trims(plans, wts, nfev)
+        # the fills' trims in the same problem: their facing edges meet the tangent
+        # panels' across the seam curves too
+        trims, report = optimise_trims(plans + [pl for _, pl in fills], wts, nfev)
+        fills = [(refill(surface, st, pl, v, w), pl) for (st, pl), v in
+                 zip(fills, trims[len(out):])] if w is not None else fills
         out = [_retrimmed(surface, st, pl, v, report) for st, pl, v in zip(out, plans, trims)]
         for st, d in zip(out, offsets):
             st.meta["placement"] = {"kind": placement, "offset": d}
@@ -368,7 +376,7 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
     for st in out:
         st.meta.pop("_has", None)
         st.meta.pop("_nb", None)
-    return out + [replace(st, id=f"S{len(out) + q}") for q, st in enumerate(fills)]
+    return out + [replace(st, id=f"S{len(out) + q}") for q, (st, _) in enumerate(fills)]
 
 
 def _fitted(surface: Surface, out: list[Strip], cs: list[Any], k_ref: float) -> list[Strip]:

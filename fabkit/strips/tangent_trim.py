@@ -18,6 +18,7 @@ from fabkit.errors import GeometryError
 from fabkit.strips.checks import _diagnose
 from fabkit.strips.polyline import _alongside, _fill, _line_polyline, _side_of
 from fabkit.strips.strip import Strip
+from fabkit.strips.trim_opt import TrimPlan
 
 if TYPE_CHECKING:  # pragma: no cover
     from fabkit.geometry.curves import SurfaceCurve
@@ -133,11 +134,13 @@ def _sub_curve(curve: SurfaceCurve, a: int, b: int) -> Any:
 
 def _binormal_fills(surface: Surface, cs: list[Any], candidates: list[int] | None,
                     guide: Any, got: list[Strip], width: float, where: dict[str, Any]
-                    ) -> list[Strip]:
+                    ) -> list[tuple[Strip, TrimPlan]]:
     """Binormal panels (``fill="binormal"``) over the stretches of ``guide`` (a piece of
     curve ``where["curve_index"]``) that its tangent pieces ``got`` leave bare, each one
     sample into the pieces beside it; each side trimmed at its seam curve as the tangent
-    pieces' rulings are (the evaluation pairs panels by these seam curves)."""
+    pieces' rulings are (the evaluation pairs panels by these seam curves); with each
+    its step 3 trims as a :class:`~fabkit.strips.trim_opt.TrimPlan`, for the joint trim
+    (:func:`refill`)."""
     from fabkit.strips.binormal import binormal
 
     k = len(guide.points)
@@ -165,16 +168,33 @@ def _binormal_fills(surface: Surface, cs: list[Any], candidates: list[int] | Non
         with warnings.catch_warnings():          # said already, if at all, by the panels
             warnings.simplefilter("ignore", RuntimeWarning)
             sides, spacing, ignored = _seam_curves(cs, where["curve_index"], p, r, candidates)
-        v, _, trim = _trim(p, r, u[a0:b0] - u[a0], cs, sides, spacing, width,
-                           math.pi / 2, where["curve_index"], True)
+        v, has, trim = _trim(p, r, u[a0:b0] - u[a0], cs, sides, spacing, width,
+                             math.pi / 2, where["curve_index"], True)
         lim = CLIP_UNREACHED * 0.5 * width       # a far seam curve: no farther than this
         v = {sg: np.clip(vv, -lim, lim) for sg, vv in v.items()}
+        plan = TrimPlan(p, r, np.asarray(st.normals), v,
+                        {sg: has.get(sg, np.zeros(len(p), bool)) for sg in (1.0, -1.0)},
+                        {sg: sides.get(sg) for sg in (1.0, -1.0)},
+                        {sg: (np.asarray(cs[sides[sg]].points, dtype=np.float64)
+                              if sg in sides else None) for sg in (1.0, -1.0)})
         meta = {**st.meta, **where, "fill": "binormal",
                 "span": (float(u[a0]), float(u[b0 - 1])), "guide_length": float(u[-1]),
                 "neighbours": {"left": sides.get(1.0), "right": sides.get(-1.0),
                                "ignored": ignored},
                 "trim": {"left": trim[1.0], "right": trim[-1.0]}}
-        out.append(_diagnose(Strip(p, p + v[1.0][:, None] * r, p + v[-1.0][:, None] * r,
-                                   st.normals, id=st.id, method=st.method, surface=surface,
-                                   curve=st.curve, meta=meta), surface))
+        out.append((_diagnose(Strip(p, p + v[1.0][:, None] * r, p + v[-1.0][:, None] * r,
+                                    st.normals, id=st.id, method=st.method, surface=surface,
+                                    curve=st.curve, meta=meta), surface), plan))
     return out
+
+
+def refill(surface: Surface, fill: Strip, plan: TrimPlan, v: dict[float, NDArray[np.float64]],
+           width: float) -> Strip:
+    """A binormal fill re-trimmed at the joint trim's ``v`` (its rulings kept, each trim
+    on its own side of the curve and no farther than the step 3 clip)."""
+    lim = CLIP_UNREACHED * 0.5 * width
+    p, r = plan.center, plan.rulings
+    vv = {sg: np.clip(v[sg], -lim, lim) for sg in (1.0, -1.0)}
+    return _diagnose(Strip(p, p + vv[1.0][:, None] * r, p + vv[-1.0][:, None] * r,
+                           fill.normals, id=fill.id, method=fill.method, surface=surface,
+                           curve=fill.curve, meta=fill.meta), surface)
