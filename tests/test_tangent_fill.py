@@ -100,7 +100,10 @@ def test_fills_meet_their_neighbours_as_closely_as_the_tangent_panels_do(igloo):
     """The fills' trims are in the joint trim (step 4) with the tangent panels': their
     facing edges are tied across the seam curves like two tangent panels' are. On the
     igloo at 300 mm the worst seam gap beside a fill was 10.6 % of the width against
-    6.7 % between tangent panels (trimmed at the seam curve alone); now 5.8 / 6.0 %."""
+    6.7 % between tangent panels (trimmed at the seam curve alone); with the seam ties
+    at weight 1 5.8 / 6.0 %, at the default 3 (facing edges meeting outweigh each edge
+    lying on the seam curve) 2.8 / 3.3 %, and the seams' largest gaps are then below
+    1 % of the width at most seams (median 0.3 %; 1.1 % at weight 1)."""
     from fabkit.strips.strip import evaluate
     s, _, runs = igloo
     td, _ = runs["binormal"]
@@ -111,6 +114,7 @@ def test_fills_meet_their_neighbours_as_closely_as_the_tangent_panels_do(igloo):
     assert len(with_fill) >= 8 and len(tangent) >= 20
     assert max(with_fill) <= 1.2 * max(tangent), (max(with_fill) / W, max(tangent) / W)
     assert max(sm.max_overlap for sm in ev.seams) <= 0.02 * W
+    assert np.median([sm.max_gap for sm in ev.seams]) <= 0.006 * W
 
 
 def test_fill_needs_cut_gaps_and_a_width(igloo):

@@ -55,8 +55,14 @@ if TYPE_CHECKING:  # pragma: no cover
 
 
 #: Default weights of the global optimisation of step 4 (see :func:`tangent_developable`).
+#: Weights of step 4. ``seam`` (facing edges meeting across a seam curve) outweighs
+#: ``neighbour`` (each edge on the seam curve) 3 : 1: straight rulings pass the seam curve
+#: off Φ, each panel's at its own height, so the two pull apart; at 1 : 1 the worst gap
+#: was 6.0 % of the width on the igloo (300 mm) and 1.03 % on libigl's roof (2.4 m), at
+#: 3 : 1 3.3 % and 0.86 % (the median 1.05 → 0.25 %, 0.08 → 0.02 %), the deviation the
+#: same on the roof and the Rhino hypar, up 16 % on the lilium (10 : 1 closes no more).
 DEFAULT_WEIGHTS = {"neighbour": 1.0, "surface": 1.0, "geodesic": 1.0, "smooth": 1.0,
-                   "developable": 1.0, "regularise": 0.01, "seam": 1.0}
+                   "developable": 1.0, "regularise": 0.01, "seam": 3.0}
 
 
 #: Step-4 modes of :func:`tangent_developable` (``True`` is ``"trim"``).
@@ -244,8 +250,9 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
         (libigl's roof at 2.5 m through the CLI: seam gap / overlap 565 / 642 → 75 / 8
         mm). Under ``optimize="trim"`` the fills' trims are in step 4's joint problem
         with the tangent panels' (their rulings kept), so facing edges meet across
-        every seam curve alike (igloo at 300 mm: worst gap beside a fill 10.6 → 5.8 %
-        of the width, tangent | tangent 6.0 %). Needs ``width``. None (default): the
+        every seam curve alike (igloo at 300 mm, seam weight 1: worst gap beside a
+        fill 10.6 → 5.8 % of the width, tangent | tangent 6.0 %; at the default 3:
+        2.8 % and 3.3 %). Needs ``width``. None (default): the
         stretches stay bare (a RuntimeWarning names them).
 
     Returns
