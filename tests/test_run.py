@@ -188,3 +188,24 @@ def test_the_report_keeps_python_s_developer_warnings_out(tmp_path, monkeypatch)
     assert "hinge offset clipped" in rep["warnings"]
     assert not [w for w in rep["warnings"] if "unclosed" in w or "old API" in w]
     assert [str(w.message) for w in after] == rep["warnings"]
+
+
+def test_the_seam_note_names_the_worst_gap_and_overlap_over_1_percent():
+    """_seam_note: the pair with the largest gap and the one with the largest overlap,
+    each only where it exceeds 1 % of the width, and how many seams are within."""
+    from types import SimpleNamespace as Seam
+
+    from fabkit.run.panels import _seam_note
+
+    seams = [Seam(a="S0", b="S1", max_gap=25.0, max_overlap=0.0),     # 2.5 % of 1 m
+             Seam(a="S1", b="S2", max_gap=4.0, max_overlap=9.0),
+             Seam(a="S2", b="S3", max_gap=1.0, max_overlap=12.0)]     # 1.2 %
+    note = _seam_note(seams, 1000.0)
+    assert note is not None
+    assert "gap 25 mm (2.5 % of the width, S0 | S1)" in note
+    assert "overlap 12 mm (1.2 % of the width, S2 | S3)" in note
+    assert "1 of 3 seams are within 1 %" in note
+    only_gap = _seam_note(seams[:1], 1000.0)
+    assert only_gap is not None and "overlap" not in only_gap
+    assert _seam_note(seams[1:2], 1000.0) is None      # 0.4 % / 0.9 %
+    assert _seam_note([], 1000.0) is None

@@ -270,6 +270,25 @@ def _deviation_note(panels: list[dict[str, Any]], share: float = 0.01) -> str | 
             f"{fit:.4g} mm wide or narrower here")
 
 
+def _seam_note(seams: list[Any], width: float, share: float = 0.01) -> str | None:
+    """Where two neighbouring panels open or overlap along their seam by more than
+    ``share`` of the panel width: the worst pair of each kind and how many seams are
+    within it (the evaluation's seams list them all)."""
+    if not seams:
+        return None
+    lim = share * width
+    g = max(seams, key=lambda sm: sm.max_gap)
+    o = max(seams, key=lambda sm: sm.max_overlap)
+    if g.max_gap <= lim and o.max_overlap <= lim:
+        return None
+    ok = sum(1 for sm in seams if sm.max_gap <= lim and sm.max_overlap <= lim)
+    parts = [f"{what} {v:.4g} mm ({100 * v / width:.3g} % of the width, {a} | {b})"
+             for what, v, a, b in (("gap", g.max_gap, g.a, g.b),
+                                   ("overlap", o.max_overlap, o.a, o.b)) if v > lim]
+    return (f"the largest seam {' and '.join(parts)}; {ok} of {len(seams)} seams are within "
+            f"{100 * share:.3g} % of the width (report: evaluation.seams)")
+
+
 def _coverage(job: Any, design: Any, ev: Any, pc: dict[str, Any], notes: list[str]
               ) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     """The coverage section (mm² and model units²) and the uncovered regions; the note
@@ -316,9 +335,9 @@ def _report(job: Any, design: Any, strips: list[Any], flats: list[Any], sheets: 
     scale = mm_per(job.units)
     notes = list(design.notes)
     panels, checks = _panel_rows(strips, flats, table, ev)
-    note = _deviation_note(panels)
-    if note:
-        notes.append(note)
+    for note in (_deviation_note(panels), _seam_note(list(ev.seams), width)):
+        if note:
+            notes.append(note)
     if job.pattern.method == "level-set" and checks:
         kg_max = max(c.geodesic_curvature for c in checks.values())
         notes.append(f"level-set curves are not geodesics: centre-line geodesic curvature up "
