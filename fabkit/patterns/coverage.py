@@ -36,7 +36,7 @@ from fabkit.geometry.distance import DistanceSolver, curve_from_locations
 from fabkit.geometry.surface import Surface
 from fabkit.patterns.evolution import evolve
 from fabkit.patterns.fitting import _fit_curve, _Fitter
-from fabkit.patterns.metrics import curve_distance, end_on_boundary, pattern_metrics
+from fabkit.patterns.metrics import distance_to_curves, pattern_metrics
 from fabkit.patterns.value import Pattern, _fingerprint
 
 __all__ = ["boundary_sides", "evolve_covering", "source_curve", "uncovered_regions"]
@@ -259,8 +259,8 @@ def uncovered_regions(surface: Surface, curves: list[SurfaceCurve], width: float
     """Edge-connected sets of faces none of whose corners is within half a panel width
     of a curve (``width``, or the curve's ``meta["panel_width"]`` for a filler; a
     curve's free ends do not cover past them), largest area first."""
-    d, _ = _distance_to_curves(surface, surface.vertices, surface.vertex_normals, curves,
-                               width)
+    d, _ = distance_to_curves(surface, surface.vertices, surface.vertex_normals, curves,
+                              width)
     near = np.asarray(d <= 1.0)
     bare = np.asarray(~near[surface.faces].any(axis=1), dtype=bool)
     unc = np.nonzero(bare)[0]
@@ -279,28 +279,6 @@ def uncovered_regions(surface: Surface, curves: list[SurfaceCurve], width: float
     return [unc[lab == j] for j in np.argsort(-area, kind="stable")]
 
 
-def _distance_to_curves(surface: Surface, points: NDArray[np.float64],
-                        normals: NDArray[np.float64], curves: list[SurfaceCurve],
-                        width: float, free_ends: bool = True
-                        ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-    """Distance of each point to the nearest curve in half panel widths (``width``, or
-    a filler's narrower ``meta["panel_width"]``; with ``free_ends`` a curve's free ends
-    do not reach past them), and the index of that curve (−1 where none reaches)."""
-    d = np.full(len(points), np.inf)
-    near = np.full(len(points), -1, dtype=np.int64)
-    for k, c in enumerate(curves):
-        di, foot = curve_distance(points, normals, c)
-        if free_ends:
-            a, b = c.meta.get("ends_on_boundary") or end_on_boundary(surface, c)
-            end = ((foot <= 1e-9) & (not a)) | ((foot >= len(c) - 1 - 1e-9) & (not b))
-            di[end] = np.inf
-        di = di / (0.5 * float(c.meta.get("panel_width") or width))
-        closer = di < d
-        d[closer] = di[closer]
-        near[closer] = k
-    return d, near
-
-
 def _aligned_source(surface: Surface, sub: Surface, vmap: NDArray[np.int64],
                     curves: list[SurfaceCurve], width: float, tolerance: float
                     ) -> tuple[SurfaceCurve, int] | None:
@@ -311,9 +289,9 @@ def _aligned_source(surface: Surface, sub: Surface, vmap: NDArray[np.int64],
     was laid beside. None where the region holds no such level set a width long (a
     band narrower than a strip, a region away from every curve)."""
     from fabkit.geometry.distance import DistanceField
-    d, near = _distance_to_curves(surface, surface.vertices[vmap],
-                                  surface.vertex_normals[vmap], curves, width,
-                                  free_ends=False)
+    d, near = distance_to_curves(surface, surface.vertices[vmap],
+                                 surface.vertex_normals[vmap], curves, width,
+                                 free_ends=False)
     if not np.isfinite(d).all():
         return None
     fld = DistanceField(sub, 0.5 * width * d)

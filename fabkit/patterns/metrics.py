@@ -20,7 +20,8 @@ from fabkit._util.arrays import unit as _unit
 from fabkit.geometry.curves import SurfaceCurve
 from fabkit.geometry.surface import Surface
 
-__all__ = ["breakpoint_paths", "curve_distance", "end_on_boundary", "pattern_metrics"]
+__all__ = ["breakpoint_paths", "curve_distance", "distance_to_curves", "end_on_boundary",
+           "pattern_metrics"]
 
 
 def end_on_boundary(surface: Surface, curve: SurfaceCurve) -> tuple[bool, bool]:
@@ -240,6 +241,34 @@ def pattern_metrics(surface: Surface, curves: list[SurfaceCurve], width: float,
     return metrics, nw
 
 
+def distance_to_curves(surface: Surface, points: NDArray[np.float64],
+                       normals: NDArray[np.float64], curves: list[SurfaceCurve],
+                       width: float, free_ends: bool = True, reach: float | None = None
+                       ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Distance of each point to the nearest curve in half panel widths (``width``, or
+    a filler's narrower ``meta["panel_width"]``; with ``free_ends`` a curve's free ends
+    do not reach past them), and the index of that curve (−1 where none reaches).
+    With ``reach`` (half widths) points farther from a curve get ``inf`` for it
+    without the exact measure (:func:`curve_distance`'s ``max_distance``)."""
+    d = np.full(len(points), np.inf)
+    near = np.full(len(points), -1, dtype=np.int64)
+    for k, c in enumerate(curves):
+        half = 0.5 * float(c.meta.get("panel_width") or width)
+        di, foot = curve_distance(points, normals, c,
+                                  max_distance=None if reach is None else reach * half)
+        if free_ends:
+            # beyond a free end the panel stops: a foot at the end counts only if the
+            # end is on the boundary
+            a, b = c.meta.get("ends_on_boundary") or end_on_boundary(surface, c)
+            end = ((foot <= 1e-9) & (not a)) | ((foot >= len(c) - 1 - 1e-9) & (not b))
+            di[end] = np.inf
+        di = di / half
+        closer = di < d
+        d[closer] = di[closer]
+        near[closer] = k
+    return d, near
+
+
 def _coverage(surface: Surface, curves: list[SurfaceCurve], panel_width: float
               ) -> tuple[float, list[dict[str, Any]]]:
     """Share of the area within panel_width/2 of a curve, and the uncovered regions."""
@@ -248,19 +277,9 @@ def _coverage(surface: Surface, curves: list[SurfaceCurve], panel_width: float
 
     if not curves:
         return 0.0, []
-    V = surface.vertices
-    d = np.full(len(V), np.inf)
-    for c in curves:
-        half = 0.5 * float(c.meta.get("panel_width") or panel_width)
-        # only vertices within the half width count (the rest stay uncovered by it)
-        di, foot = curve_distance(V, surface.vertex_normals, c, max_distance=half)
-        # beyond a free end the panel stops: a foot at the end counts only if the end
-        # is on the boundary
-        a, b = c.meta.get("ends_on_boundary") or end_on_boundary(surface, c)
-        end = ((foot <= 1e-9) & (not a)) | ((foot >= len(c) - 1 - 1e-9) & (not b))
-        di[end] = np.inf
-        # a filler curve of the coverage continuation carries its own (narrower) width
-        d = np.minimum(d, di / half)
+    # only vertices within the half width count (the rest stay uncovered by it)
+    d, _ = distance_to_curves(surface, surface.vertices, surface.vertex_normals, curves,
+                              panel_width, reach=1.0)
     covered_v = d <= 1.0
     fa = surface.face_areas
     covered_f = covered_v[surface.faces].sum(1) / 3.0

@@ -55,7 +55,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 
 #: Default weights of the global optimisation of step 4 (see :func:`tangent_developable`).
-#: Weights of step 4. ``seam`` (facing edges meeting across a seam curve) outweighs
+#: ``seam`` (facing edges meeting across a seam curve) outweighs
 #: ``neighbour`` (each edge on the seam curve) 3 : 1: straight rulings pass the seam curve
 #: off Φ, each panel's at its own height, so the two pull apart; at 1 : 1 the worst gap
 #: was 6.0 % of the width on the igloo (300 mm) and 1.03 % on libigl's roof (2.4 m), at
@@ -367,8 +367,10 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
         # the fills' trims in the same problem: their facing edges meet the tangent
         # panels' across the seam curves too
         trims, report = optimise_trims(plans + [pl for _, pl in fills], wts, nfev)
-        fills = [(refill(surface, st, pl, v, w), pl) for (st, pl), v in
-                 zip(fills, trims[len(out):])] if w is not None else fills
+        if fills:
+            assert w is not None       # a fill needs the width (checked on entry)
+            fills = [(refill(surface, st, pl, v, w), pl)
+                     for (st, pl), v in zip(fills, trims[len(out):])]
         out = [_retrimmed(surface, st, pl, v, report) for st, pl, v in zip(out, plans, trims)]
         for st, d in zip(out, offsets):
             st.meta["placement"] = {"kind": placement, "offset": d}

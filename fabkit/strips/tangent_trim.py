@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -171,7 +172,7 @@ def _binormal_fills(surface: Surface, cs: list[Any], candidates: list[int] | Non
         v, has, trim = _trim(p, r, u[a0:b0] - u[a0], cs, sides, spacing, width,
                              math.pi / 2, where["curve_index"], True)
         lim = CLIP_UNREACHED * 0.5 * width       # a far seam curve: no farther than this
-        v = {sg: np.clip(vv, -lim, lim) for sg, vv in v.items()}
+        v = {sg: np.clip(vv, -lim, lim) for sg, vv in v.items()}  # (refill clips alike)
         plan = TrimPlan(p, r, np.asarray(st.normals), v,
                         {sg: has.get(sg, np.zeros(len(p), bool)) for sg in (1.0, -1.0)},
                         {sg: sides.get(sg) for sg in (1.0, -1.0)},
@@ -182,16 +183,15 @@ def _binormal_fills(surface: Surface, cs: list[Any], candidates: list[int] | Non
                 "neighbours": {"left": sides.get(1.0), "right": sides.get(-1.0),
                                "ignored": ignored},
                 "trim": {"left": trim[1.0], "right": trim[-1.0]}}
-        out.append((_diagnose(Strip(p, p + v[1.0][:, None] * r, p + v[-1.0][:, None] * r,
-                                    st.normals, id=st.id, method=st.method, surface=surface,
-                                    curve=st.curve, meta=meta), surface), plan))
+        out.append((refill(surface, replace(st, meta=meta), plan, v, width), plan))
     return out
 
 
 def refill(surface: Surface, fill: Strip, plan: TrimPlan, v: dict[float, NDArray[np.float64]],
            width: float) -> Strip:
-    """A binormal fill re-trimmed at the joint trim's ``v`` (its rulings kept, each trim
-    on its own side of the curve and no farther than the step 3 clip)."""
+    """The binormal fill ``fill`` (its id, normals, curve and meta) with its rulings
+    ``plan`` trimmed at ``v`` — step 3's trims, or the joint trim's — no farther than the
+    step 3 clip; diagnosed."""
     lim = CLIP_UNREACHED * 0.5 * width
     p, r = plan.center, plan.rulings
     vv = {sg: np.clip(v[sg], -lim, lim) for sg in (1.0, -1.0)}
