@@ -33,6 +33,8 @@ def igloo():
             warnings.simplefilter("always")
             td = S.strips_from_pattern(s, pat, W, method="tangent-developable", fill=fill)
         runs[fill] = (td, [str(x.message) for x in got])
+    runs["secant"] = (S.strips_from_pattern(s, pat, W, method="tangent-developable",
+                                            fill="binormal", placement="secant"), [])
     return s, pat, runs
 
 
@@ -115,6 +117,30 @@ def test_fills_meet_their_neighbours_as_closely_as_the_tangent_panels_do(igloo):
     assert max(with_fill) <= 1.2 * max(tangent), (max(with_fill) / W, max(tangent) / W)
     assert max(sm.max_overlap for sm in ev.seams) <= 0.02 * W
     assert np.median([sm.max_gap for sm in ev.seams]) <= 0.006 * W
+
+
+def test_secant_fills_cut_the_surface_as_the_panels_beside_them(igloo):
+    """Under ``placement="secant"`` the fills are moved along the surface normals at
+    their curves by the midpoint of their signed distances to Φ, as the tangent panels
+    beside them are moved along theirs. Unmoved, the fills kept the tangent placement's
+    deviation (13.9 % of the width at worst on the igloo) and overlapped the moved
+    panels beside them by up to 2.2 % of the width; moved 8.0 % and 0.3 %."""
+    from fabkit.strips.strip import evaluate
+    s, _, runs = igloo
+    tan, _ = runs["binormal"]
+    sec, _ = runs["secant"]
+
+    def fills(td):
+        return {t.id for t in td if t.meta.get("fill")}
+
+    assert fills(sec) and all(t.meta["placement"]["kind"] == "secant" for t in sec)
+    assert all(abs(t.meta["placement"]["offset"]) > 0 for t in sec if t.id in fills(sec))
+    ev_t, ev_s = evaluate(tan, s), evaluate(sec, s)
+    worst_t = max(p.deviation_max for p in ev_t.panels if p.id in fills(tan))
+    worst_s = max(p.deviation_max for p in ev_s.panels if p.id in fills(sec))
+    assert worst_s <= 0.7 * worst_t, (worst_s / W, worst_t / W)
+    beside = [sm.max_overlap for sm in ev_s.seams if sm.a in fills(sec) or sm.b in fills(sec)]
+    assert len(beside) >= 8 and max(beside) <= 0.01 * W, max(beside) / W
 
 
 def test_fill_needs_cut_gaps_and_a_width(igloo):

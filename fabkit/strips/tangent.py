@@ -46,6 +46,7 @@ from fabkit.strips.tangent_trim import (
     _sub_curve,
     _trim,
     refill,
+    secant_fill,
 )
 from fabkit.strips.trim_opt import TrimPlan, _TrimProblem, optimise_trims
 
@@ -342,6 +343,10 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
             if fill == "binormal" and w is not None:
                 fills.extend(_binormal_fills(surface, cs, nbrs, guide, [st for st, _ in got],
                                              w, {"curve_index": i, "row": ri, "piece": j}))
+    secant = placement in ("secant", "fit")
+    if secant and fills:            # the fills cut Φ as the panels beside them do
+        assert w is not None        # a fill needs the width (checked on entry)
+        fills = [secant_fill(surface, st, pl, w, placement) for st, pl in fills]
     if not out and fills:           # every even curve bare: binormal panels only
         return [replace(st, id=f"S{q}") for q, (st, _) in enumerate(fills)]
     if not out:
@@ -353,7 +358,6 @@ def tangent_developable(surface: Surface, curves: Any, width: float | None = Non
             kind="curves")
     if gaps == "cut" and fill is None:
         _warn_uncovered(cs, [i for r in by_row[::2] for i in r], out, thr, surface.units)
-    secant = placement in ("secant", "fit")
     if mode == "trim":
         offsets = [0.0] * len(out)
         if secant:                  # offset the rulings first: the joint trim trims those

@@ -198,3 +198,19 @@ def refill(surface: Surface, fill: Strip, plan: TrimPlan, v: dict[float, NDArray
     return _diagnose(Strip(p, p + vv[1.0][:, None] * r, p + vv[-1.0][:, None] * r,
                            fill.normals, id=fill.id, method=fill.method, surface=surface,
                            curve=fill.curve, meta=fill.meta), surface)
+
+
+def secant_fill(surface: Surface, fill: Strip, plan: TrimPlan, width: float, kind: str
+                ) -> tuple[Strip, TrimPlan]:
+    """The binormal fill moved along the surface normals at its curve by the midpoint of
+    its signed distances to Φ (:func:`fabkit.strips.placement.secant_offset`), as the
+    secant tangent-developable panels beside it are moved along theirs: each ruling
+    translated by the same distance (it stays normal to Φ's normal there), so the fill
+    cuts Φ as they do and their facing edges meet at the same height over the seam
+    curve (unmoved fills beside moved panels overlapped them by up to 2.2 % of the width
+    on the igloo); re-trimmed at the plan's trims, ``meta["placement"]`` of ``kind``."""
+    from fabkit.strips.placement import secant_offset
+    d = secant_offset(surface, fill, plan.normals)
+    moved = replace(plan, center=plan.center + d * plan.normals)
+    meta = {**fill.meta, "placement": {"kind": kind, "offset": d}}
+    return refill(surface, replace(fill, meta=meta), moved, plan.v, width), moved
