@@ -34,6 +34,16 @@ def test_good_job_parses_with_defaults():
     assert job.sheet.size == (2440.0, 1220.0)
     assert job.sheet.margin == 10.0  # default
     assert job.outputs.formats[0] == "dxf"
+    assert job.panels.placement == "secant"         # tangent-developable: cut the surface
+
+
+@pytest.mark.parametrize(("method", "given", "placement"), [
+    ("tangent-developable", None, "secant"), ("tangent-developable", "tangent", "tangent"),
+    ("tangent-developable", "fit", "fit"), ("binormal", None, "tangent")])
+def test_placement_defaults_to_secant_for_developables_only(method, given, placement):
+    text = GOOD.replace('method = "tangent-developable"', f'method = "{method}"' + (
+        f'\nplacement = "{given}"' if given else ""))
+    assert parse_job_text(text).panels.placement == placement
 
 
 @pytest.mark.parametrize(("text", "pattern"), [

@@ -169,7 +169,8 @@ def test_tangent_developable_panels_come_out_as_wide_as_asked(run, tmp_path):
     the 2440 × 1220 sheet; on libigl's roof at 2.5 m 13 of 17 panels did not fit a
     12 m × 3 m plate: 4.7 % covered)."""
     r = run(["panels", str(HYPAR), "--units", "m", "--width", "1m", "--thickness", "4mm",
-             "--method", "tangent-developable", "--formats", "dxf", "--out", "o"], tmp_path)
+             "--method", "tangent-developable", "--placement", "tangent", "--formats", "dxf",
+             "--out", "o"], tmp_path)
     assert r.returncode == 0, r.stderr
     rep = json.loads((tmp_path / "o" / "report.json").read_text())
     assert rep["pattern_metrics"]

@@ -426,11 +426,11 @@ def register(sub: Any, common: Callable[..., None]) -> None:
                         "required")
     p.add_argument("--method", choices=["binormal", "tangent-developable"], default="binormal",
                    help="panel surface (paper 1, §3) (default: %(default)s)")
-    p.add_argument("--placement", choices=["tangent", "secant", "fit"], default="tangent",
+    p.add_argument("--placement", choices=["tangent", "secant", "fit"], default=None,
                    help="tangent-developable panels: touching the surface along their "
                         "curve, offset to cut it (about half the deviation), or fit: "
                         "secant, then all panels fitted to the surface together "
-                        "(default: %(default)s)")
+                        "(default: secant)")
     p.add_argument("--fill", choices=["binormal", "none"], default="binormal",
                    help="tangent-developable panels: stretches of their curves where the "
                         "conjugate rulings run near-asymptotic get binormal panels (checked "

@@ -125,7 +125,8 @@ class PanelSpec(_Strict):
     method: Literal["binormal", "tangent-developable"] = "binormal"
     #: tangent-developable panels touching the surface along their curve, offset to
     #: cut it (about half the deviation, fabkit.strips.placement), or that offset and
-    #: then all panels fitted to the surface together (fabkit.strips.fit)
+    #: then all panels fitted to the surface together (fabkit.strips.fit); default
+    #: "secant" for tangent-developable panels (``_default_placement``), else "tangent"
     placement: Literal["tangent", "secant", "fit"] = "tangent"
     #: tangent-developable panels: the stretches of their curves the method leaves bare
     #: (near-asymptotic rulings) get binormal panels (fabkit.strips.tangent, fill=), or not
@@ -134,6 +135,19 @@ class PanelSpec(_Strict):
     thickness: Length = 6.0
     width_from_material: bool = False
     allow_inadmissible: bool = False
+
+    @model_validator(mode="before")
+    @classmethod
+    def _default_placement(cls, data: Any) -> Any:
+        """Tangent-developable panels cut the surface unless told otherwise: on the
+        eight corpus shells through the CLI the secant placement lowered the largest
+        deviation on all eight (by 17–49 %) and the largest seam gap on seven (libigl's
+        roof at 2.5 m: 217 → 117 mm and 51 → 28 mm; half tunnel 421 → 180 mm gap)."""
+        if isinstance(data, dict) and data.get("placement") is None:
+            data = {k: v for k, v in data.items() if k != "placement"}
+            if data.get("method") == "tangent-developable":
+                data["placement"] = "secant"
+        return data
 
     @model_validator(mode="after")
     def _placement_of_developables(self) -> PanelSpec:
