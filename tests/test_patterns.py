@@ -182,6 +182,28 @@ def test_default_source_along_principal_curvature_on_a_cylinder(cylinder):
     assert np.ptp(c2.points[:, 2]) < 1e-3 * 500
 
 
+def test_dominant_curvature_on_jittered_meshes_of_known_curvature():
+    """The main axis of the area integral of |shape operator| (Delaunay of random points
+    on the exact surface): around a cylinder, along the more curved axis of an elliptic
+    paraboloid turned by 0.5 rad (z = a x'² + b y'², a/b = 2.5), none preferred on a
+    sphere."""
+    from _meshes import cylinder, jittered, paraboloid, sphere
+
+    from fabkit.patterns.curves import dominant_curvature
+    d, an = dominant_curvature(jittered(cylinder(500.0, 2.0, 1500.0), 33, seed=3))
+    assert abs(d[2]) < np.sin(np.radians(2.0)) and an > 100.0      # K = 0: κ2 = 0
+    d, an = dominant_curvature(jittered(paraboloid(2000.0, 2.5e-4, 1e-4, turn=0.5), 33,
+                                        seed=3))
+    axis = np.array([np.cos(0.5), np.sin(0.5), 0.0])
+    assert abs(d @ axis) > np.cos(np.radians(3.0))
+    assert 1.5 < an < 2.5          # κx/κy = a/b at the apex, less on the slopes
+    _, an = dominant_curvature(jittered(sphere(1000.0, 0.8), 33, seed=3))
+    assert an < 1.01
+    c = default_source(jittered(cylinder(500.0, 2.0, 1500.0), 33, seed=3),
+                       direction="dominant_curvature")             # around: an arc
+    assert np.ptp(c.points[:, 2]) < 0.01 * 500 and c.length > 900.0
+
+
 def test_reverse_and_join_keep_points_on_the_mesh():
     s = surfaces.sphere_cap(1.0, 1.0, 21, units="m")
     a = s.trace_geodesic(s.locate([[0, 0, 1.0]]).points[0], [1, 0.2, 0], 0.6)

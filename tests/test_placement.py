@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _meshes import jittered, paraboloid, sphere
+from _meshes import cylinder, jittered, paraboloid, sphere
 
 from fabkit import patterns
 from fabkit import strips as S
@@ -191,3 +191,28 @@ def test_tangent_developable_panels_come_out_as_wide_as_asked(run, tmp_path):
     want = min(0.01 * p["width"] ** 2 / p["deviation_max"] for p in rep["panels"])
     assert f"about {want:.4g} mm wide" in note
     assert 0.1 * 1000.0 < want < 0.5 * 1000.0
+
+
+def test_a_barrel_vault_is_panelled_across_its_span(run, tmp_path):
+    """Tangent-developable panels on an evolution with no source given are also tried on
+    curves grown along the direction the surface is most curved in, and the better kept.
+    A jittered barrel vault (R 1 m, 144° of arc, 6 m long: the longest axis runs along
+    its generators, straight curves whose conjugate rulings are undetermined) gave 50
+    panels, most binormal fills, 19.6 mm (3.9 % of the width) off the surface; across
+    the span the rulings are the generators: 14 panels 0.2 mm off."""
+    import trimesh
+    s = jittered(cylinder(1.0, 0.8 * math.pi, 6.0), 41, seed=5, units="m")
+    mesh = tmp_path / "barrel.obj"
+    trimesh.Trimesh(s.vertices, s.faces, process=False).export(mesh)
+    r = run(["panels", str(mesh), "--units", "m", "--width", "500mm", "--thickness", "3mm",
+             "--method", "tangent-developable", "--allow-inadmissible", "--formats", "dxf",
+             "--out", "o"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    rep = json.loads((tmp_path / "o" / "report.json").read_text())
+    (note,) = [n for n in rep["notes"] if n.startswith("pattern direction:")]
+    assert "90° from its longest axis" in note and "curvature direction is kept" in note
+    ev = rep["evaluation"]
+    assert ev["deviation_max"] <= 0.005 * 500.0
+    assert ev["max_gap"] <= 0.01 * 500.0 and ev["max_overlap"] <= 0.01 * 500.0
+    assert not [p for p in rep["panels"] if p.get("fill")]
+    assert rep["coverage"]["panel_coverage"] >= 0.9

@@ -18,9 +18,11 @@ from fabkit.geometry.distance import curve_from_locations
 from fabkit.geometry.surface import Surface
 from fabkit.settings import tol
 
-__all__ = ["as_surface_curve", "default_source", "join_rays", "reverse_curve"]
+__all__ = ["as_surface_curve", "default_source", "dominant_curvature", "join_rays",
+           "reverse_curve"]
 
-SOURCE_DIRECTIONS = ("longest", "shortest", "max_curvature", "min_curvature")
+SOURCE_DIRECTIONS = ("longest", "shortest", "max_curvature", "min_curvature",
+                     "dominant_curvature")
 # ============================================================================ curve helpers
 
 
@@ -151,6 +153,62 @@ def _trace_both(surface: Surface, starts: Any, dirs: NDArray[np.float64],
 
 
 # ============================================================================ default source
+def _centre_frame(surface: Surface) -> tuple[Any, NDArray[np.float64], NDArray[np.float64]]:
+    """The area centroid's closest surface point, the unit normal there and the
+    principal axes of the area-weighted vertex cloud (rows: longest first)."""
+    w = surface.vertex_areas
+    c = (w[:, None] * surface.vertices).sum(0) / w.sum()
+    loc = surface.locate(c[None])
+    n = np.asarray(surface.normal_at(loc.faces, loc.barycentric))[0]
+    _, _, vt = np.linalg.svd((surface.vertices - c) * np.sqrt(w)[:, None],
+                             full_matrices=False)
+    return loc, n, vt
+
+
+def dominant_curvature(surface: Surface) -> tuple[NDArray[np.float64], float]:
+    """The direction the surface is most curved in, taken over the whole surface, in the
+    tangent plane at its centre; and how marked it is.
+
+    The area integral of the absolute shape operator, ``Σ a (|κ1| d1 d1ᵀ + |κ2| d2 d2ᵀ)``
+    over the vertices (area ``a``, principal curvatures and directions), projected onto
+    the tangent plane at the centre: its main axis, and the ratio of its two eigenvalues
+    as the anisotropy (1 on a sphere: no direction preferred; large on a barrel vault
+    or a tube).
+
+    Curves running along this direction have rulings conjugate to them running along
+    the least curved one, where a straight ruling leaves the surface least: a
+    tangent-developable panel along a curve of tangent ``t`` leaves Φ by
+    ``|K| / |κ_n(t)| · v²/2`` at distance ``v`` across it (its ruling's normal curvature
+    over the square of the sine of its angle to ``t``), smallest where ``|κ_n(t)|`` is
+    largest.
+
+    Returns
+    -------
+    direction : (3,) float
+        Unit vector in the tangent plane at the centre.
+    anisotropy : float
+        ≥ 1 (``inf`` if the second eigenvalue vanishes).
+    """
+    cv = surface.curvature()
+    a = np.asarray(surface.vertex_areas)
+    T = np.zeros((3, 3))
+    for k, d in ((cv.k1, cv.d1), (cv.k2, cv.d2)):
+        wt, dd = a * np.abs(np.asarray(k)), np.asarray(d)
+        ok = np.isfinite(wt) & np.isfinite(dd).all(axis=1)
+        T += np.einsum("i,ij,ik->jk", wt[ok], dd[ok], dd[ok])
+    _, n, vt = _centre_frame(surface)
+    e1 = vt[0] - (vt[0] @ n) * n
+    if np.linalg.norm(e1) < 1e-9:
+        e1 = vt[1] - (vt[1] @ n) * n
+    e1 = _unit(e1)
+    e2 = np.cross(n, e1)
+    E = np.stack([e1, e2])
+    val, vec = np.linalg.eigh(E @ T @ E.T)
+    direction = _unit(vec[:, 1] @ E)
+    aniso = float(val[1] / val[0]) if val[0] > 1e-300 * max(val[1], 1.0) else float("inf")
+    return direction, max(aniso, 1.0)
+
+
 def default_source(surface: Surface, direction: str | ArrayLike = "longest") -> SurfaceCurve:
     """A source geodesic for patterns: through the centre of the surface, boundary to
     boundary.
@@ -158,29 +216,29 @@ def default_source(surface: Surface, direction: str | ArrayLike = "longest") -> 
     Parameters
     ----------
     surface : Surface
-    direction : {"longest", "shortest", "max_curvature", "min_curvature"} or (3,) float
+    direction : {"longest", "shortest", "max_curvature", "min_curvature", \
+            "dominant_curvature"} or (3,) float
         ``"longest"``: the principal axis of the area-weighted vertex cloud (the
         direction of greatest extent); ``"shortest"``: the second axis;
         ``"max_curvature"`` / ``"min_curvature"``: the principal curvature direction
-        at the centre (:mod:`fabkit.geometry.curvature`); or an explicit vector, projected onto
-        the tangent plane at the centre.
+        at the centre (:mod:`fabkit.geometry.curvature`); ``"dominant_curvature"``: the
+        direction the whole surface is most curved in (:func:`dominant_curvature`); or
+        an explicit vector, projected onto the tangent plane at the centre.
 
     Returns
     -------
     SurfaceCurve
         ``meta["method"] == "default_source"``, ``meta["start_index"]`` the centre.
     """
-    w = surface.vertex_areas
-    c = (w[:, None] * surface.vertices).sum(0) / w.sum()
-    loc = surface.locate(c[None])
+    loc, _, vt = _centre_frame(surface)
     if isinstance(direction, str):
         if direction not in SOURCE_DIRECTIONS:
             raise InvalidInput(f"direction must be one of {', '.join(SOURCE_DIRECTIONS)} or "
                                f"a vector, got {direction!r}")
         if direction in ("longest", "shortest"):
-            x = (surface.vertices - c) * np.sqrt(w)[:, None]
-            _, _, vt = np.linalg.svd(x, full_matrices=False)
             d = vt[0] if direction == "longest" else vt[1]
+        elif direction == "dominant_curvature":
+            d, _ = dominant_curvature(surface)
         else:
             k = surface.curvature().at(loc.faces, loc.barycentric)
             d = np.asarray(k.d1 if direction == "max_curvature" else k.d2)[0]
