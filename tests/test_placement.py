@@ -211,6 +211,7 @@ def test_a_barrel_vault_is_panelled_across_its_span(run, tmp_path):
     rep = json.loads((tmp_path / "o" / "report.json").read_text())
     (note,) = [n for n in rep["notes"] if n.startswith("pattern direction:")]
     assert "90° from its longest axis" in note and "curvature direction is kept" in note
+    assert "pattern (curvature direction)" in [s["stage"] for s in rep["run"]["stages"]]
     ev = rep["evaluation"]
     assert ev["deviation_max"] <= 0.005 * 500.0
     assert ev["max_gap"] <= 0.01 * 500.0 and ev["max_overlap"] <= 0.01 * 500.0

@@ -248,7 +248,7 @@ def _design_at(job: Job, model: Any, surface: Any, width: float,
     if tdev and job.pattern.method == "evolution" and not job.pattern.source:
         lead = _curvature_lead(surface)
         if lead is not None:
-            with st("pattern"):
+            with st("pattern (curvature direction)"):
                 try:
                     alt = make_pattern(surface, "dominant_curvature")
                 except (GeometryError, InvalidInput):
