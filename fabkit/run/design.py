@@ -40,7 +40,7 @@ WIDTH_ROUNDS = 4
 #: degrees from the longest axis (the default source); the panels that leave the
 #: surface and open or overlap their seams least are kept (:func:`_panel_score`), so
 #: the try costs time, never quality. On libigl's roof at 2.5 m (90° from the longest
-#: axis) the largest deviation fell 117 → 75 mm, the largest seam gap 28 → 10 mm.
+#: axis) the largest deviation fell 117 → 78 mm, the largest seam gap 28 → 9.0 mm.
 DIRECTION_MIN_ANGLE = 20.0
 
 
