@@ -199,6 +199,8 @@ def test_dominant_curvature_on_jittered_meshes_of_known_curvature():
     assert 1.5 < an < 2.5          # κx/κy = a/b at the apex, less on the slopes
     _, an = dominant_curvature(jittered(sphere(1000.0, 0.8), 33, seed=3))
     assert an < 1.01
+    d, an = dominant_curvature(surfaces.plane(2000.0, 600.0, (21, 7)))   # flat: none
+    assert an == 1.0 and abs(d[0]) == pytest.approx(1.0)                 # longest axis
     c = default_source(jittered(cylinder(500.0, 2.0, 1500.0), 33, seed=3),
                        direction="dominant_curvature")             # around: an arc
     assert np.ptp(c.points[:, 2]) < 0.01 * 500 and c.length > 900.0

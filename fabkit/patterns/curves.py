@@ -187,7 +187,8 @@ def dominant_curvature(surface: Surface) -> tuple[NDArray[np.float64], float]:
     direction : (3,) float
         Unit vector in the tangent plane at the centre.
     anisotropy : float
-        ≥ 1 (``inf`` if the second eigenvalue vanishes).
+        ≥ 1 (``inf`` if the second eigenvalue vanishes); a flat surface gives the
+        longest axis and 1.
     """
     cv = surface.curvature()
     a = np.asarray(surface.vertex_areas)
@@ -204,6 +205,8 @@ def dominant_curvature(surface: Surface) -> tuple[NDArray[np.float64], float]:
     e2 = np.cross(n, e1)
     E = np.stack([e1, e2])
     val, vec = np.linalg.eigh(E @ T @ E.T)
+    if val[1] <= 1e-9 * float(np.sum(a)) / max(float(surface.diagonal), 1e-300):
+        return e1, 1.0                 # flat (mean |κ| below 1e-9 / diagonal): no direction
     direction = _unit(vec[:, 1] @ E)
     aniso = float(val[1] / val[0]) if val[0] > 1e-300 * max(val[1], 1.0) else float("inf")
     return direction, max(aniso, 1.0)
