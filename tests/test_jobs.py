@@ -35,6 +35,7 @@ def test_good_job_parses_with_defaults():
     assert job.sheet.margin == 10.0  # default
     assert job.outputs.formats[0] == "dxf"
     assert job.panels.placement == "secant"         # tangent-developable: cut the surface
+    assert job.pattern.direction == "auto"
 
 
 @pytest.mark.parametrize(("method", "given", "placement"), [
@@ -58,6 +59,12 @@ def test_placement_defaults_to_secant_for_developables_only(method, given, place
     (GOOD + "\n[outputs]\nformats = ['dwg']\n", r"unknown format\(s\) 'dwg'; known: dxf"),
     (GOOD.replace("[input]", "[input"), "not valid TOML"),
     ('name = "x"\nkind = "panels"\n', r"needs an \[input\] table"),
+    (GOOD.replace("width = 250", 'width = 250\ndirection = "sideways"'),
+     r"pattern\.direction: .*'sideways'"),
+    (GOOD.replace('method = "evolution"', 'method = "level-set"\ndirection = "longest"'),
+     r"pattern\.direction = 'longest' sets the evolution's source"),
+    (GOOD.replace("width = 250", 'width = 250\ndirection = "shortest"\nsource = "longest"'),
+     "pattern.source or pattern.direction, not both"),
 ])
 def test_bad_jobs_are_explained(text, pattern):
     with pytest.raises(InvalidInput, match=pattern):

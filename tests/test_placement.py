@@ -217,3 +217,21 @@ def test_a_barrel_vault_is_panelled_across_its_span(run, tmp_path):
     assert ev["max_gap"] <= 0.01 * 500.0 and ev["max_overlap"] <= 0.01 * 500.0
     assert not [p for p in rep["panels"] if p.get("fill")]
     assert rep["coverage"]["panel_coverage"] >= 0.9
+    # --direction longest: the default source alone, no second pattern
+    r = run(["panels", str(mesh), "--units", "m", "--width", "500mm", "--thickness", "3mm",
+             "--method", "tangent-developable", "--allow-inadmissible", "--formats", "dxf",
+             "--direction", "longest", "--out", "o2"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    rep2 = json.loads((tmp_path / "o2" / "report.json").read_text())
+    assert not [n for n in rep2["notes"] if n.startswith("pattern direction:")]
+    assert rep2["job"]["pattern"]["direction"] == "longest"
+    assert rep2["evaluation"]["deviation_max"] >= 10.0 * ev["deviation_max"]
+
+
+def test_direction_of_another_pattern_is_refused(run, tmp_path):
+    r = run(["panels", str(HYPAR), "--units", "m", "--width", "500mm", "--pattern",
+             "level-set", "--direction", "longest", "--out", "o"], tmp_path)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "direction" in lines[0]
+    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())

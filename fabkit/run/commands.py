@@ -19,6 +19,8 @@ from fabkit.errors import FabkitError, InvalidInput
 
 #: Suffixes ``fabkit check`` reads as crease patterns (anything else is a surface).
 CREASE_SUFFIXES = (".fold", ".svg", ".cp", ".opx", ".dxf")
+#: ``--direction`` (pattern.direction of a job)
+DIRECTIONS = ("auto", "longest", "shortest", "dominant_curvature")
 
 __all__ = ["DEMO_JOBS", "register"]
 
@@ -151,6 +153,8 @@ def _panels_job(args: argparse.Namespace) -> Any:
         if spec != "longest" and not spec.startswith("boundary:"):
             spec = str(Path(spec).resolve())
         pattern["source"] = spec
+    if args.direction is not None:
+        pattern["direction"] = args.direction
     sheet: dict[str, Any] = {"size": list(_sheet(args.sheet)),
                              "kerf": parse_length(args.kerf, "--kerf", allow_zero=True)}
     for key in ("margin", "spacing"):
@@ -314,6 +318,8 @@ def _check_surface(args: argparse.Namespace) -> tuple[dict[str, Any], bool]:
         if spec != "longest" and not spec.startswith("boundary:"):
             spec = str(Path(spec).resolve())
         pattern["source"] = spec
+    if args.direction is not None:
+        pattern["direction"] = args.direction
     thickness = parse_length(args.thickness, "--thickness")
     doc = {"name": _safe_name(Path(args.target).stem, "check"), "kind": "panels",
            "units": args.units, "input": src, "pattern": pattern,
@@ -457,6 +463,11 @@ def register(sub: Any, common: Callable[..., None]) -> None:
                         "file (x y z rows, model units), boundary:N (boundary loop N, longest "
                         "first) or longest (the longest side of the boundary) (default: the "
                         "geodesic through the centre)")
+    p.add_argument("--direction", default=None, choices=DIRECTIONS,
+                   help="evolution without --source: the direction of its source geodesic "
+                        "through the centre; auto: the longest axis, and for "
+                        "tangent-developable panels also the direction the surface is most "
+                        "curved in, the better panels kept (default: auto)")
     p.add_argument("--allow-inadmissible", action="store_true",
                    help="write panels that exceed the material's strain limit (default: off)")
     _workshop(p, "2440x1220")
@@ -540,6 +551,8 @@ def register(sub: Any, common: Callable[..., None]) -> None:
     c.add_argument("--source", default=None, metavar="CURVE",
                    help="source curve of the pattern, as for panels (default: the geodesic "
                         "through the centre)")
+    c.add_argument("--direction", default=None, choices=DIRECTIONS,
+                   help="direction of the evolution's source, as for panels (default: auto)")
     c.add_argument("--units", default="mm", choices=["mm", "cm", "m", "in"],
                    help="length unit of the model (default: %(default)s)")
     c.add_argument("--json", action="store_true", help="print JSON instead of a table")

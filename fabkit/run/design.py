@@ -227,9 +227,10 @@ def _design_at(job: Job, model: Any, surface: Any, width: float,
         from fabkit.patterns.levelset import level_set
         return _solve(lambda: level_set(surface, width=spacing, tolerance=tau), surface)
 
+    fixed = None if job.pattern.direction == "auto" else job.pattern.direction
     with st("pattern"):
         try:
-            pat = make_pattern(surface)
+            pat = make_pattern(surface, fixed)
             if refinement.rounds:
                 notes.append(refinement.line(surface.name, "mm"))
         except GeometryError as exc:
@@ -238,14 +239,14 @@ def _design_at(job: Job, model: Any, surface: Any, width: float,
             # the distance solver can fail on the subdivided mesh where it holds on the
             # input (signed heat on a regular refined grid): keep the input mesh, say so
             surface = unrefined
-            pat = make_pattern(surface)
+            pat = make_pattern(surface, fixed)
             notes.append(f"the refined mesh was not used ({str(exc)[:120]}); the pattern is "
                          f"on the input mesh of {surface.n_faces} faces")
         if len(pat.curves) > job.pattern.max_curves:
             raise InvalidInput(f"pattern.max_curves: the pattern has {len(pat.curves)} curves, "
                                f"more than {job.pattern.max_curves}; use a larger width")
     alt, lead = None, None
-    if tdev and job.pattern.method == "evolution" and not job.pattern.source:
+    if tdev and job.pattern.method == "evolution" and not job.pattern.source and not fixed:
         lead = _curvature_lead(surface)
         if lead is not None:
             with st("pattern (curvature direction)"):
@@ -355,7 +356,7 @@ def _direction_note(lead: tuple[float, float], a: tuple[float, float, float],
             f"axis (anisotropy {lead[1]:.3g}); panels on curves grown along it: {figs(b)}; "
             f"from the longest axis: {figs(a)}; the "
             f"{'curvature direction' if keep else 'longest axis'} is kept (the lower worst "
-            "share; --source gives the source curve yourself)")
+            "share; --direction or --source fixes it)")
 
 
 def _fit_note(fit: dict[str, Any]) -> str:

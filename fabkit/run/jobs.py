@@ -117,8 +117,24 @@ class PatternSpec(_Strict):
     #: source curve of evolution / locus of parallel transport (paper 1, §2.1-2.2):
     #: "longest" (longest boundary side), "boundary:N", or a polyline file (model units)
     source: str | None = None
+    #: direction of the evolution's source geodesic through the centre when no source
+    #: is given (fabkit.patterns.default_source): "auto" is the longest axis, and for
+    #: tangent-developable panels also the direction the surface is most curved in,
+    #: the better panels kept (fabkit.run.design); or one of them fixed
+    direction: Literal["auto", "longest", "shortest", "dominant_curvature"] = "auto"
     #: evolution continues into bare regions until this share of the area is covered
     coverage: Annotated[float, Field(gt=0, le=1)] = 0.95
+
+    @model_validator(mode="after")
+    def _direction_of_the_default_source(self) -> PatternSpec:
+        if self.direction != "auto" and self.method != "evolution":
+            raise ValueError(f"pattern.direction = {self.direction!r} sets the evolution's "
+                             "source; set pattern.method = 'evolution' or leave direction "
+                             "out")
+        if self.direction != "auto" and self.source is not None:
+            raise ValueError("give pattern.source or pattern.direction, not both (the "
+                             "direction is that of the default source through the centre)")
+        return self
 
 
 class PanelSpec(_Strict):
