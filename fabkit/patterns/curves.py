@@ -190,6 +190,14 @@ def dominant_curvature(surface: Surface) -> tuple[NDArray[np.float64], float]:
         ≥ 1 (``inf`` if the second eigenvalue vanishes); a flat surface gives the
         longest axis and 1.
     """
+    direction, aniso, _ = _dominant(surface)
+    return direction, aniso
+
+
+def _dominant(surface: Surface
+              ) -> tuple[NDArray[np.float64], float, NDArray[np.float64]]:
+    """:func:`dominant_curvature`, and the longest axis in the tangent plane at the
+    centre (the second axis where the longest is normal there) it is measured from."""
     cv = surface.curvature()
     a = np.asarray(surface.vertex_areas)
     T = np.zeros((3, 3))
@@ -206,10 +214,10 @@ def dominant_curvature(surface: Surface) -> tuple[NDArray[np.float64], float]:
     E = np.stack([e1, e2])
     val, vec = np.linalg.eigh(E @ T @ E.T)
     if val[1] <= 1e-9 * float(np.sum(a)) / max(float(surface.diagonal), 1e-300):
-        return e1, 1.0                 # flat (mean |κ| below 1e-9 / diagonal): no direction
+        return e1, 1.0, e1             # flat (mean |κ| below 1e-9 / diagonal): no direction
     direction = _unit(vec[:, 1] @ E)
     aniso = float(val[1] / val[0]) if val[0] > 1e-300 * max(val[1], 1.0) else float("inf")
-    return direction, max(aniso, 1.0)
+    return direction, max(aniso, 1.0), e1
 
 
 def default_source(surface: Surface, direction: str | ArrayLike = "longest") -> SurfaceCurve:

@@ -140,6 +140,20 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _source_args(args: argparse.Namespace) -> dict[str, Any]:
+    """``pattern.source`` (a file made absolute) and ``pattern.direction`` from
+    ``--source`` / ``--direction``, where given (panels and check)."""
+    out: dict[str, Any] = {}
+    if args.source is not None:
+        spec = args.source
+        if spec != "longest" and not spec.startswith("boundary:"):
+            spec = str(Path(spec).resolve())
+        out["source"] = spec
+    if args.direction is not None:
+        out["direction"] = args.direction
+    return out
+
+
 def _panels_job(args: argparse.Namespace) -> Any:
     from fabkit.geometry.units import parse_length
     from fabkit.run.jobs import parse_jobs
@@ -147,14 +161,8 @@ def _panels_job(args: argparse.Namespace) -> Any:
                            if args.mesh.startswith("builtin:") else
                            {"mesh": str(Path(args.mesh).resolve())})
     pattern: dict[str, Any] = {"method": args.pattern,
-                               "width": parse_length(args.width, "--width")}
-    if args.source is not None:
-        spec = args.source
-        if spec != "longest" and not spec.startswith("boundary:"):
-            spec = str(Path(spec).resolve())
-        pattern["source"] = spec
-    if args.direction is not None:
-        pattern["direction"] = args.direction
+                               "width": parse_length(args.width, "--width"),
+                               **_source_args(args)}
     sheet: dict[str, Any] = {"size": list(_sheet(args.sheet)),
                              "kerf": parse_length(args.kerf, "--kerf", allow_zero=True)}
     for key in ("margin", "spacing"):
@@ -312,14 +320,8 @@ def _check_surface(args: argparse.Namespace) -> tuple[dict[str, Any], bool]:
         except ValueError:
             raise InvalidInput(f"builtin resolution must be an integer, got {res!r} in "
                                f"{args.target!r}") from None
-    pattern: dict[str, Any] = {"method": args.pattern, "width": width_mm}
-    if args.source is not None:
-        spec = args.source
-        if spec != "longest" and not spec.startswith("boundary:"):
-            spec = str(Path(spec).resolve())
-        pattern["source"] = spec
-    if args.direction is not None:
-        pattern["direction"] = args.direction
+    pattern: dict[str, Any] = {"method": args.pattern, "width": width_mm,
+                               **_source_args(args)}
     thickness = parse_length(args.thickness, "--thickness")
     doc = {"name": _safe_name(Path(args.target).stem, "check"), "kind": "panels",
            "units": args.units, "input": src, "pattern": pattern,

@@ -325,14 +325,9 @@ def _curvature_lead(surface: Any) -> tuple[float, float] | None:
     """The surface's dominant curvature direction as (degrees from the longest axis,
     anisotropy) when it is far enough from that axis to give another pattern
     (``DIRECTION_MIN_ANGLE``), else None."""
-    from fabkit.patterns.curves import _centre_frame, dominant_curvature
-    d, aniso = dominant_curvature(surface)
-    _, n, vt = _centre_frame(surface)
-    e1 = vt[0] - (vt[0] @ n) * n
-    norm = float(np.linalg.norm(e1))
-    if norm < 1e-9:
-        return None
-    angle = math.degrees(math.acos(min(1.0, abs(float(d @ e1)) / norm)))
+    from fabkit.patterns.curves import _dominant
+    d, aniso, axis = _dominant(surface)
+    angle = math.degrees(math.acos(min(1.0, abs(float(d @ axis)))))
     return (angle, aniso) if angle >= DIRECTION_MIN_ANGLE else None
 
 
