@@ -256,23 +256,59 @@ def _design_at(job: Job, model: Any, surface: Any, width: float,
                     alt = None      # the default pattern stands
             if alt is not None and len(alt.curves) > job.pattern.max_curves:
                 alt = None
-    dropped: list[dict[str, Any]] = []
+
+    def finish(raw: list[Any]) -> tuple[list[Any], list[dict[str, Any]]]:
+        """The panels as the user gets them: onto the exact NURBS of a CAD surface,
+        clipped at the boundary, pieces too short to be panels merged or left out."""
+        raw = snap_strips(raw, surface)
+        gone: list[dict[str, Any]] = []
+        clipped = []
+        for piece in raw:
+            c, _ = clip_to_boundary(piece, surface)
+            if c is None:
+                gone.append({"id": piece.id, "action": "left out", "into": None,
+                             "reason": "lies beyond the surface boundary",
+                             "area": strip_area(piece)})
+                continue
+            clipped.append(c)
+        kept, more = screen(clipped, surface, min_length=0.25 * width)
+        # extend_ends (flat continuations to the boundary curve) is off: on the corpus
+        # it produced self-intersecting outlines (S1 / S15); see the issue note
+        return kept, gone + more
+
     with st("strips"):
         kw = ({"placement": job.panels.placement,
                "fill": None if job.panels.fill == "none" else job.panels.fill}
               if job.panels.method == "tangent-developable" else {})
         raw = strips_from_pattern(surface, pat, width, method=job.panels.method, **kw)
+        if job.panels.method == "binormal":
+            # filler curves of the coverage continuation carry their own (narrower) width
+            from fabkit.strips import binormal
+            for i, piece in enumerate(raw):
+                ci = piece.meta.get("curve_index")
+                pw = pat.curves[ci].meta.get("panel_width") if isinstance(ci, int) else None
+                if pw and piece.curve is not None:
+                    nb = binormal(surface, piece.curve, float(pw), id=piece.id)
+                    nb.meta.update(curve_index=ci, piece=piece.meta.get("piece"), filler=True)
+                    raw[i] = nb
+        strips, dropped = finish(raw)
         if alt is not None and lead is not None:
             try:
                 raw_alt = strips_from_pattern(surface, alt, width, method=job.panels.method,
                                               **kw)
             except GeometryError:
                 raw_alt = []
-            if raw_alt:
-                a, b = _panel_score(raw, surface, width), _panel_score(raw_alt, surface, width)
+            strips_alt, dropped_alt = finish(raw_alt) if raw_alt else ([], [])
+            if strips_alt:
+                # compared as the user gets them: a piece beyond the boundary or too
+                # short, left out by finish(), made a seam gap of 14 % of the width in
+                # the comparison where the kept panels had 1.07 % (igloo at 100 mm)
+                inf = (math.inf,) * 3
+                a = _panel_score(strips, surface, width) if strips else inf
+                b = _panel_score(strips_alt, surface, width)
                 keep = max(b) < max(a)
                 if keep:
-                    pat, raw = alt, raw_alt
+                    pat, raw, strips, dropped = alt, raw_alt, strips_alt, dropped_alt
                 notes.append(_direction_note(lead, a, b, keep))
         fit = raw[0].meta.get("placement", {}).get("fit") if raw else None
         if fit:
@@ -286,30 +322,6 @@ def _design_at(job: Job, model: Any, surface: Any, width: float,
                          f"({', '.join(p.id for p in filled[:8])}"
                          f"{' …' if len(filled) > 8 else ''}); panels.fill = 'none' "
                          "leaves them bare")
-        if job.panels.method == "binormal":
-            # filler curves of the coverage continuation carry their own (narrower) width
-            from fabkit.strips import binormal
-            for i, piece in enumerate(raw):
-                ci = piece.meta.get("curve_index")
-                pw = pat.curves[ci].meta.get("panel_width") if isinstance(ci, int) else None
-                if pw and piece.curve is not None:
-                    nb = binormal(surface, piece.curve, float(pw), id=piece.id)
-                    nb.meta.update(curve_index=ci, piece=piece.meta.get("piece"), filler=True)
-                    raw[i] = nb
-        raw = snap_strips(raw, surface)  # onto the exact NURBS of a CAD surface
-        clipped = []
-        for piece in raw:
-            c, _ = clip_to_boundary(piece, surface)
-            if c is None:
-                dropped.append({"id": piece.id, "action": "left out", "into": None,
-                                "reason": "lies beyond the surface boundary",
-                                "area": strip_area(piece)})
-                continue
-            clipped.append(c)
-        strips, more = screen(clipped, surface, min_length=0.25 * width)
-        dropped.extend(more)
-        # extend_ends (flat continuations to the boundary curve) is off: on the corpus
-        # it produced self-intersecting outlines (S1 / S15); see the issue note
         if not strips:
             raise GeometryError(f"no strip of width {width:g} mm could be made on "
                                 f"{surface.name!r}; every piece is shorter than its minimum. "
