@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import warnings
 from pathlib import Path
 
@@ -143,6 +144,17 @@ def test_secant_placement_through_the_cli_on_the_rhino_hypar(run, tmp_path):
     assert s["overhang_max"] <= 1.0
     wd = 1000.0
     assert s["max_gap"] <= 0.01 * wd and s["max_overlap"] <= 0.01 * wd
+    # every seam is in the report (the seam note points there), its shares of the width
+    # agree with its millimetres, and the largest are the evaluation's maxima
+    seams = s["seams"]
+    ids = {p["id"] for p in reps["secant"]["panels"]}
+    assert len(seams) >= len(ids) - 1 and all(sm["a"] in ids and sm["b"] in ids for sm in seams)
+    assert max(sm["max_gap"] for sm in seams) == pytest.approx(s["max_gap"])
+    assert max(sm["max_overlap"] for sm in seams) == pytest.approx(s["max_overlap"])
+    assert all(sm["gap_share"] == pytest.approx(sm["max_gap"] / wd) for sm in seams)
+    html = (tmp_path / "out_secant" / "report.html").read_text()
+    table = html.split("<h2>Seams")[1].split("</table>")[0]
+    assert table.count("<tr>") == len(seams) + 1
     dxfs = sorted((tmp_path / "out_secant" / "sheets").glob("*.dxf"))
     assert len(dxfs) == reps["secant"]["summary"]["sheets"]
     n = sum(len(ezdxf.readfile(f).modelspace().query('LWPOLYLINE[layer=="CUT"]'))
@@ -213,6 +225,15 @@ def test_a_barrel_vault_is_panelled_across_its_span(run, tmp_path):
     assert "90° from its longest axis" in note and "curvature direction is kept" in note
     assert "pattern (curvature direction)" in [s["stage"] for s in rep["run"]["stages"]]
     ev = rep["evaluation"]
+    # the kept set's figures in the note are those of the panels the report gives (both
+    # sets are compared as the user gets them: clipped at the boundary and screened)
+    kept = re.search(r"grown along it: worst deviation ([\d.e+-]+) %, largest seam gap "
+                     r"([\d.e+-]+) %, overlap ([\d.e+-]+) %", note)
+    assert kept is not None, note
+    worst = max(p["deviation_max"] / p["width"] for p in rep["panels"])
+    got = [float(x) / 100.0 for x in kept.groups()]
+    want = [worst, ev["max_gap"] / 500.0, ev["max_overlap"] / 500.0]
+    assert got == pytest.approx(want, rel=5e-3, abs=1e-7), (got, want)
     assert ev["deviation_max"] <= 0.005 * 500.0
     assert ev["max_gap"] <= 0.01 * 500.0 and ev["max_overlap"] <= 0.01 * 500.0
     assert not [p for p in rep["panels"] if p.get("fill")]

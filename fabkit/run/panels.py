@@ -11,6 +11,8 @@ downstream is in mm; the report gives the key lengths in the model's unit too.
 
 from __future__ import annotations
 
+import math
+from dataclasses import asdict
 from typing import Any
 
 import numpy as np
@@ -324,6 +326,20 @@ def _coverage(job: Any, design: Any, ev: Any, pc: dict[str, Any], notes: list[st
     return coverage, unc
 
 
+def _seam_rows(seams: list[Any], width: float) -> list[dict[str, Any]]:
+    """report.json's ``evaluation.seams``: each pair of neighbouring panels with its
+    largest gap, overlap and step (mm), their areas (mm²), the share of the edge that
+    faces the other panel, and the gap and overlap as shares of the panel width."""
+    rows = []
+    for sm in seams:
+        row = {k: (v if not isinstance(v, float) or math.isfinite(v) else None)
+               for k, v in asdict(sm).items()}
+        row["gap_share"] = sm.max_gap / width
+        row["overlap_share"] = sm.max_overlap / width
+        rows.append(row)
+    return rows
+
+
 def _report(job: Any, design: Any, strips: list[Any], flats: list[Any], sheets: list[Any],
             ev: Any, table: Any, pc: dict[str, Any], material: Any,
             part_rows: list[dict[str, Any]]) -> dict[str, Any]:
@@ -366,7 +382,7 @@ def _report(job: Any, design: Any, strips: list[Any], flats: list[Any], sheets: 
               "coverage": coverage, "uncovered": unc, "dropped": design.dropped,
               "refinement": design.refinement.to_dict(), "notes": notes,
               "admissibility": table.to_dict()["rows"], "panels": panels,
-              "evaluation": scalars(ev.to_dict()),
+              "evaluation": {**scalars(ev.to_dict()), "seams": _seam_rows(ev.seams, width)},
               "sheets": [{"sheet": s.index + 1, "parts": len(s.parts),
                           "utilisation": s.utilisation} for s in sheets],
               "parts": part_rows}

@@ -221,6 +221,13 @@ def write_html(report: dict[str, Any], path: Path, images: list[tuple[str, str]]
         val = report.get(key)
         if isinstance(val, list) and val:
             parts.append(f"<h2>{heading}</h2>" + _table(val))
+    seams = (report.get("evaluation") or {}).get("seams")
+    if isinstance(seams, list) and seams:
+        worst = sorted(seams, key=lambda sm: -max(sm.get("gap_share") or 0.0,
+                                                  sm.get("overlap_share") or 0.0))
+        parts.append("<h2>Seams (widest opening or overlap first)</h2>"
+                     + _table(worst, ["a", "b", "max_gap", "max_overlap", "gap_share",
+                                      "overlap_share", "max_step", "coverage"]))
     for caption, rel in images:
         parts.append(f"<h3>{html.escape(caption)}</h3><img src='{html.escape(rel)}' "
                      f"alt='{html.escape(caption)}'>")
