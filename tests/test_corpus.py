@@ -231,3 +231,27 @@ def test_tangent_developables_on_a_negatively_curved_real_shell(tmp_path, capsys
     assert dxfs
     assert sum(len(ezdxf.readfile(f).modelspace().query('LWPOLYLINE[layer=="CUT"]'))
                for f in dxfs) >= rep["summary"]["flat_parts"]
+
+
+@_LARGE
+def test_tangent_developables_on_the_half_tunnel_stay_developable(tmp_path, capsys):
+    """`fabkit panels --method tangent-developable` on the half tunnel (two holes,
+    mostly negative K) at 1.5 m: every tangent-developable panel developable to 1e-6 of
+    the surface's |K|max. The joint trim had carried the end rulings of one panel past
+    the apex they converge to: |K| 6.4e22 /mm², an inadmissible panel on any material."""
+    from fabkit.geometry.surface import Surface
+
+    out = tmp_path / "out"
+    code = main(["panels", str(DATA / "halftunnel.off"), "--units", "m", "--width", "1.5m",
+                 "--thickness", "6mm", "--material", "steel", "--method",
+                 "tangent-developable", "--allow-inadmissible", "--sheet", "12000x3000",
+                 "--formats", "dxf", "--quiet", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 0, err
+    rep = json.loads((out / "report.json").read_text())
+    k_surface = Surface.load(DATA / "halftunnel.off", units="m").curvature(
+        estimator="jet").summary().abs_gaussian_max / 1e6           # 1/m² → 1/mm²
+    tdev = [p for p in rep["panels"] if p["method"] == "tangent-developable"]
+    assert tdev
+    worst = max(tdev, key=lambda p: p["abs_gaussian_max"])
+    assert worst["abs_gaussian_max"] <= 1e-6 * k_surface, (worst["id"], k_surface)

@@ -131,6 +131,41 @@ def test_singular_rulings_detect_crossing_rulings(omega, singular):
     assert np.max(np.abs(st.gaussian_curvature([0.1, 0.5, 0.9]))) < 1e-12  # planar
 
 
+def test_trim_at_regression_stops_each_ruling_short_of_the_fold():
+    """A panel whose rulings reach past their edge of regression (the joint trim did
+    that on the half tunnel: |K| 6.4e22 /mm²) keeps REGRESSION_KEEP of each such ruling
+    from its centre to the fold, and is regular after; analytic on two panels."""
+    from fabkit.strips.trim import REGRESSION_KEEP, trim_at_regression
+
+    # a cone strip whose left ends lie past the apex (the origin): the fold is the apex
+    t = np.linspace(0.0, 1.5, 40)
+    d = np.stack([np.cos(t), np.sin(t), np.ones_like(t)], 1)
+    st = Strip(200.0 * d, -50.0 * d, 300.0 * d, np.tile([0, 0, 1.0], (len(t), 1)))
+    assert st.singular_rulings().all()
+    out = trim_at_regression(st)
+    assert not out.singular_rulings().any()
+    np.testing.assert_allclose(out.left, (1.0 - REGRESSION_KEEP) * 200.0 * d, atol=1e-6)
+    np.testing.assert_allclose(out.right, st.right)
+    assert out.meta["regression_trimmed"] == len(t)
+    assert np.max(np.abs(out.gaussian_extreme())) < 1e-12          # a cone: developable
+    # planar rulings turning at rate omega: x_u × x_v = (sin θ − v·omega) ẑ, the fold at
+    # v = sin θ / omega on the right; the left halves (v < 0) never fold and stay
+    u = np.linspace(-20.0, 20.0, 81)
+    omega = 0.02
+    th = np.pi / 2 + omega * u
+    r = np.stack([np.cos(th), np.sin(th), 0 * u], 1)
+    c = np.stack([u, 0 * u, 0 * u], 1)
+    st = Strip(c, c - 100.0 * r, c + 100.0 * r, np.tile([0, 0, 1.0], (len(u), 1)))
+    out = trim_at_regression(st)
+    assert not out.singular_rulings().any()
+    np.testing.assert_allclose(np.linalg.norm(out.right - c, axis=1),
+                               REGRESSION_KEEP * np.sin(th) / omega, rtol=1e-3)
+    np.testing.assert_allclose(out.left, st.left)
+    # a regular panel is returned as it is
+    ok = Strip(c, c - 10.0 * r, c + 10.0 * r, np.tile([0, 0, 1.0], (len(u), 1)))
+    assert trim_at_regression(ok) is ok
+
+
 def test_strip_gaussian_needs_two_rulings():
     st = Strip([[0, 0, 0]], [[0, 1, 0]], [[0, -1, 0]], [[0, 0, 1]], id="P7")
     with pytest.raises(InvalidInput, match=r"P7.*at least 2 rulings"):

@@ -48,6 +48,7 @@ from fabkit.strips.tangent_trim import (
     refill,
     secant_fill,
 )
+from fabkit.strips.trim import trim_at_regression
 from fabkit.strips.trim_opt import TrimPlan, _TrimProblem, optimise_trims
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -730,6 +731,8 @@ def _retrimmed(surface: Surface, st: Strip, plan: TrimPlan, v: dict[float, Any],
     A, Bt = p + v[1.0][:, None] * r, p + v[-1.0][:, None] * r
     out = Strip(p, A, Bt, plan.normals, id=st.id, method=st.method, surface=surface,
                 curve=st.curve, meta=meta)
+    out = trim_at_regression(out)        # joint trims reaching past the edge of regression
+    meta = out.meta
     _diagnose(out, surface)
     meta["developability"]["after"] = _k_figures(out)
     meta["fit"]["after"] = {"neighbour_distance_max": _nbr_dist(A, Bt, nb, has),

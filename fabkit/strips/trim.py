@@ -28,7 +28,11 @@ from fabkit.strips.checks import _diagnose
 from fabkit.strips.strip import ACROSS, Strip
 
 __all__ = ["clip_to_boundary", "extend_ends", "merge_close_rulings", "panel_coverage", "screen",
-           "strip_area"]
+           "strip_area", "trim_at_regression"]
+
+#: A ruling whose segment holds the panel's edge of regression keeps this share of its
+#: length from the centre towards it (:func:`trim_at_regression`).
+REGRESSION_KEEP = 0.9
 
 
 def _unit(v: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -44,6 +48,42 @@ def strip_area(strip: Strip) -> float:
     a = 0.5 * np.linalg.norm(np.cross(R[:-1] - L[:-1], L[1:] - L[:-1]), axis=1)
     b = 0.5 * np.linalg.norm(np.cross(R[1:] - L[1:], R[:-1] - R[1:]), axis=1)
     return float((a + b).sum())
+
+
+def trim_at_regression(strip: Strip, surface: Surface | None = None) -> Strip:
+    """Shorten the rulings whose segment holds the panel's edge of regression.
+
+    Along ruling ``i`` (``v`` from its left end) ``x_u × x_v = a + v·b``: the panel folds
+    over where its component along the centre's normal ``a + v_c·b`` changes sign, at
+    ``v* = −(a·n_c)/(b·n_c)`` (:meth:`Strip.singular_rulings`); there |K| is unbounded
+    (a joint trim carried the end rulings of a tangent-developable panel of the half
+    tunnel past the apex their neighbours converge to: |K| 6.4·10²² /mm², ρ 4·10⁻¹² mm).
+    The end on that side is moved to ``REGRESSION_KEEP`` of the way from the centre to
+    ``v*``. ``a`` and ``b`` do not depend on the ends (the directrix is the centre
+    curve), so the shortened panel is regular. ``meta["regression_trimmed"]`` counts
+    the rulings; their diagnostics are recomputed (deviation too, with ``surface``).
+    The strip itself when no ruling folds."""
+    bad = strip.singular_rulings()
+    if not bad.any():
+        return strip
+    _, a, b = strip._ruled_terms()
+    vc = strip.center_offsets
+    nc = a + vc[:, None] * b
+    an, bn = np.einsum("ij,ij->i", a, nc), np.einsum("ij,ij->i", b, nc)
+    w = np.asarray(strip.widths)
+    r = strip.rulings
+    left, right = np.array(strip.left, dtype=np.float64), np.array(strip.right, dtype=np.float64)
+    L0 = np.asarray(strip.left, dtype=np.float64)
+    for i in np.nonzero(bad)[0]:
+        vs = float(np.clip(-an[i] / bn[i], 0.0, w[i])) if bn[i] != 0.0 else float(vc[i])
+        v_new = vc[i] + REGRESSION_KEEP * (vs - vc[i])
+        if vs <= vc[i]:
+            left[i] = L0[i] + v_new * r[i]
+        else:
+            right[i] = L0[i] + v_new * r[i]
+    out = replace(strip, left=left, right=right,
+                  meta={**strip.meta, "regression_trimmed": int(bad.sum())})
+    return _diagnose(out, surface)
 
 
 def clip_to_boundary(strip: Strip, surface: Surface) -> tuple[Strip | None, dict[str, Any]]:
