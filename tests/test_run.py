@@ -209,3 +209,37 @@ def test_the_seam_note_names_the_worst_gap_and_overlap_over_1_percent():
     assert only_gap is not None and "overlap" not in only_gap
     assert _seam_note(seams[1:2], 1000.0) is None      # 0.4 % / 0.9 %
     assert _seam_note([], 1000.0) is None
+
+
+def test_a_part_left_out_at_the_unfolding_is_not_in_the_evaluation(run, tmp_path,
+                                                                   monkeypatch):
+    """A panel whose flat outline cannot be cut is reported and left out (the job goes
+    on); the report's evaluation, seams and maxima are those of the panels delivered
+    (the mountain patch's evaluation had |K| 0.45 /mm² and an overlap beside a part
+    left out, where the delivered panels reached 0.15)."""
+    from pathlib import Path
+
+    import fabkit.fabrication.checks as checks
+    from fabkit.errors import GeometryError
+
+    real = checks.check_flat_part
+
+    def refuse_s1(part, *a, **kw):
+        if part.id.split("-")[0] == "S1":
+            raise GeometryError(f"outline of part {part.id} intersects itself (test)")
+        return real(part, *a, **kw)
+
+    monkeypatch.setattr(checks, "check_flat_part", refuse_s1)
+    hypar = Path(__file__).parent / "data" / "meshes" / "hypar.obj"
+    r = run(["panels", str(hypar), "--units", "m", "--width", "900mm", "--thickness", "4mm",
+             "--formats", "dxf", "--out", "o"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    rep = json.loads((tmp_path / "o" / "report.json").read_text())
+    assert [d["id"] for d in rep["dropped"] if d["action"] == "left out"] == ["S1"]
+    ids = {p["id"] for p in rep["panels"]}
+    assert "S1" not in ids and len(ids) >= 3
+    ev = rep["evaluation"]
+    assert ev["seams"] and all(sm["a"] in ids and sm["b"] in ids for sm in ev["seams"])
+    assert ev["abs_gaussian_max"] == pytest.approx(
+        max(p["abs_gaussian_max"] for p in rep["panels"]))
+    assert ev["deviation_max"] == pytest.approx(max(p["deviation_max"] for p in rep["panels"]))

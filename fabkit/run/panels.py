@@ -37,10 +37,12 @@ def run_panels(job: Any, od: Any, stage: Any) -> tuple[dict[str, Any], list[Any]
     surface, strips, width = design.surface, design.strips, design.width
     with stage("admissibility"):
         table, strips = _admissibility(strips, material, job, width, design.dropped)
-    with stage("evaluate"):
-        ev = evaluate(strips, surface)
     with stage("unfold"):
         flats, strips = _unfold(strips, material, job, design.dropped)
+    with stage("evaluate"):
+        # the panels delivered: a part left out at the unfolding (an outline that
+        # crosses itself) had its |K| and seams in the report's evaluation
+        ev = evaluate(strips, surface)
     with stage("marks"):
         # neighbour marks on the long edges, and where each part goes (parts.csv)
         flats, place = mark_strips(strips, flats, reach=0.5 * width)
