@@ -145,6 +145,31 @@ def smooth_frame(surface: Surface, curve: SurfaceCurve, bandwidth: float | None 
     return T, N, np.cross(T, N)
 
 
+def binormal_frame(surface: Surface, curve: SurfaceCurve, *, normals: str = "auto",
+                   smooth: bool | float = True
+                   ) -> tuple[SurfaceCurve, NDArray[np.float64], NDArray[np.float64]]:
+    """The curve (its normals the smooth ones where ``normals`` asks) and the surface
+    normal N and binormal B of each sample that :func:`binormal` rules along (its
+    ``normals`` and ``smooth``). A piece of a longer curve takes its rows of the whole
+    curve's frame: smoothed over a handful of samples alone, the end samples of a short
+    piece rest on one side (a fill of six samples along the lilium's boundary had its
+    end ruling turned 14° against 3° of geodesic torsion: |K| 32× the largest τ_g² of
+    the surface)."""
+    _check_curve(curve, "curve")
+    if normals not in ("auto", "curve", "smooth"):
+        raise InvalidInput(f"normals must be one of auto, curve, smooth, got {normals!r}")
+    if normals == "smooth" or (normals == "auto" and curve.meta.get("normals") == "face"):
+        n = np.asarray(surface.normal_at(curve.faces, curve.barycentric))
+        curve = type(curve)(curve.points, curve.faces, curve.barycentric, curve.tangents, n,
+                            hit_boundary=curve.hit_boundary, breakpoints=curve.breakpoints,
+                            meta={**curve.meta, "normals": "smooth"})
+    if smooth is not False and len(curve.points) >= 3:
+        _, N, B = smooth_frame(surface, curve, None if smooth is True else float(smooth))
+    else:
+        _, N, B = _frame(curve)
+    return curve, N, B
+
+
 def binormal(surface: Surface, curve: SurfaceCurve, width: float, *, id: str = "S0",
              normals: str = "auto", smooth: bool | float = True) -> Strip:
     """Binormal panel surface of a geodesic (paper 1, §3.2, Fig. 15).
@@ -187,18 +212,7 @@ def binormal(surface: Surface, curve: SurfaceCurve, width: float, *, id: str = "
         ``width`` ≤ 0 or not finite; a curve with fewer than 2 points or a broken frame.
     """
     w = _check_width(width, surface.units)
-    _check_curve(curve, "curve")
-    if normals not in ("auto", "curve", "smooth"):
-        raise InvalidInput(f"normals must be one of auto, curve, smooth, got {normals!r}")
-    if normals == "smooth" or (normals == "auto" and curve.meta.get("normals") == "face"):
-        n = np.asarray(surface.normal_at(curve.faces, curve.barycentric))
-        curve = type(curve)(curve.points, curve.faces, curve.barycentric, curve.tangents, n,
-                            hit_boundary=curve.hit_boundary, breakpoints=curve.breakpoints,
-                            meta={**curve.meta, "normals": "smooth"})
-    if smooth is not False and len(curve.points) >= 3:
-        _, N, B = smooth_frame(surface, curve, None if smooth is True else float(smooth))
-    else:
-        _, N, B = _frame(curve)
+    curve, N, B = binormal_frame(surface, curve, normals=normals, smooth=smooth)
     c = np.asarray(curve.points, dtype=np.float64)
     strip = Strip(c, c + 0.5 * w * B, c - 0.5 * w * B, N, id=id, method="binormal",
                   surface=surface, curve=curve, meta={"width": w,

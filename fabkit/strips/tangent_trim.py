@@ -142,7 +142,7 @@ def _binormal_fills(surface: Surface, cs: list[Any], candidates: list[int] | Non
     pieces' rulings are (the evaluation pairs panels by these seam curves); with each
     its step 3 trims as a :class:`~fabkit.strips.trim_opt.TrimPlan`, for the joint trim
     (:func:`refill`)."""
-    from fabkit.strips.binormal import binormal
+    from fabkit.strips.binormal import binormal_frame
 
     k = len(guide.points)
     runs = sorted(tuple(r) for r in got[0].meta["cut"]["rulings"]) if got else []
@@ -155,12 +155,19 @@ def _binormal_fills(surface: Surface, cs: list[Any], candidates: list[int] | Non
         holes.append((a, k))
     u = np.asarray(guide.arc_length)
     out = []
+    frame = None       # the whole guide's (binormal_frame), for every fill along it
     for a, b in holes:
         a0, b0 = max(a - 1, 0), min(b + 1, k)
         if b0 - a0 < 2 or u[b0 - 1] - u[a0] < FILL_MIN * width:
             continue
+        if frame is None:
+            frame = binormal_frame(surface, guide)
         sub = guide if (a0, b0) == (0, k) else _sub_curve(guide, a0, b0)
-        st = binormal(surface, sub, width)
+        c = np.asarray(guide.points, dtype=np.float64)[a0:b0]
+        B = frame[2][a0:b0]
+        st = Strip(c, c + 0.5 * width * B, c - 0.5 * width * B, frame[1][a0:b0],
+                   method="binormal", surface=surface, curve=sub,
+                   meta={"width": width, "frame": "smooth"})
         # each side trimmed at its seam curve like the tangent pieces (step 3; the
         # curves run width/2 apart only on average: a fill of fixed width left gaps of
         # 45 % of the width on the half tunnel)
