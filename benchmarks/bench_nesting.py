@@ -11,7 +11,11 @@ packer alone (``fill=False``, what runs did before) and with the true-shape fill
     PYTHONPATH=. python benchmarks/bench_nesting.py [--quick]
 
 ``--quick`` replaces the demo job by the small built-in roof job
-(examples/jobs/roof-small.toml).
+(examples/jobs/roof-small.toml). Last, 60 long curved strips with a vertex per ruling
+(0.8-6 m, 500 mm wide, 200 vertices a long edge) on 12 x 3 m plate, the parts of a
+building-sized shell: the filling's search had tried every outline vertex against every
+corner of the placed parts (over 10 minutes here before; now under a minute, most of
+it sparrow's re-nesting).
 """
 
 from __future__ import annotations
@@ -84,6 +88,20 @@ def relayout(parts: list[FlatPanel], size: tuple[float, float], margin: float,
           f"{res[False]['sheets']} -> {res[True]['sheets']}")
 
 
+def long_strips(n: int = 60, per_edge: int = 200) -> None:
+    rng = np.random.default_rng(1)
+    parts = []
+    for i in range(n):
+        length, radius = rng.uniform(800, 6000), rng.uniform(3000, 30000) * rng.choice([-1, 1])
+        t = np.linspace(-0.5, 0.5, per_edge) * length / radius
+        c = np.column_stack([radius * np.sin(t), radius * (1 - np.cos(t))])
+        nrm = np.column_stack([-np.sin(t), np.cos(t)])
+        parts.append(FlatPanel(np.vstack([c + 250.0 * nrm, (c - 250.0 * nrm)[::-1]]),
+                               id=f"S{i}"))
+    print(f"long strips: {n} curved strips, {2 * per_edge} vertices each")
+    relayout(parts, (12000.0, 3000.0), 10.0, 5.0, 0.0)
+
+
 def main() -> None:
     quick = "--quick" in sys.argv
     demo = ROOT / "examples" / ("jobs/roof-small.toml" if quick else "job.toml")
@@ -94,6 +112,7 @@ def main() -> None:
             {"name": "m46", "kind": "origami", "origami": {"thickness": 4, "frames": 3},
              "sheet": {"size": [1000, 600], "kerf": 0.2},
              "outputs": {"formats": ["dxf"]}}, sizes=((700, 450), (800, 500), (600, 400)))
+    long_strips()
 
 
 if __name__ == "__main__":

@@ -82,6 +82,11 @@ def test_corpus_mesh_through_the_cli(tmp_path, capsys, name, units, width, thick
     assert s["width"] == pytest.approx(parse_length(width))        # workshop length: mm
     assert s["thickness"] == pytest.approx(parse_length(thickness))
     assert s["width_model"] * s["mm_per_model_unit"] == pytest.approx(s["width"])
+    # the evaluation is of the panels delivered: its seams pair them, its maxima are theirs
+    ev, ids = rep["evaluation"], {p["id"] for p in rep["panels"]}
+    assert all(sm["a"] in ids and sm["b"] in ids for sm in ev["seams"])
+    assert ev["abs_gaussian_max"] == pytest.approx(
+        max(p["abs_gaussian_max"] for p in rep["panels"]))
     cov = rep["coverage"]
     # the evolution (with its continuation into bare regions) covers the surface
     assert cov["pattern_coverage"] >= 0.95, (cov, rep["uncovered"][:3])

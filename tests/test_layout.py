@@ -279,3 +279,45 @@ def test_more_effort_never_needs_more_sheets() -> None:
     check_sheets(layout(panels, sheet=sheet, effort=6), panels, sheet, 10, 5)
     with pytest.raises(InvalidInput, match="effort must be a positive integer"):
         layout(panels, effort=0)
+
+
+def _arc_strip(length: float, radius: float, width: float, n: int) -> np.ndarray:
+    """The flat outline of a curved strip with a vertex per ruling (n per long edge)."""
+    t = np.linspace(-0.5, 0.5, n) * length / radius
+    c = np.column_stack([radius * np.sin(t), radius * (1 - np.cos(t))])
+    nrm = np.column_stack([-np.sin(t), np.cos(t)])
+    return np.vstack([c + 0.5 * width * nrm, (c - 0.5 * width * nrm)[::-1]])
+
+
+def test_obstacle_holds_the_grown_parts_and_stays_close_to_them() -> None:
+    """_obstacle simplifies the placed parts (a strip has a vertex per ruling): it must
+    still hold every part grown by the spacing, and lie within 2 × 5 % of the spacing
+    (plus the round joins' chord error) of it, so parts are not pushed apart."""
+    from fabkit.fabrication.layout import _obstacle
+
+    spacing = 5.0
+    parts = [Polygon(_arc_strip(4000.0, 9000.0, 500.0, 400)),
+             shapely.affinity.translate(Polygon(_arc_strip(2500.0, -3000.0, 300.0, 300)),
+                                        0.0, 700.0)]
+    ob = _obstacle(parts, spacing)
+    exact = shapely.union_all([p.buffer(spacing, quad_segs=16) for p in parts])
+    assert ob.contains(exact.buffer(-1e-6))
+    assert ob.difference(exact).buffer(-(0.1 * spacing + 0.05 * spacing)).is_empty
+    assert shapely.get_num_coordinates(ob) < 0.5 * sum(shapely.get_num_coordinates(p)
+                                                       for p in parts)
+
+
+def test_long_curved_strips_are_laid_out_clean() -> None:
+    """Fifteen curved strips with a vertex per ruling on a 12 m sheet (the filling
+    search had tried every outline vertex against every corner: minutes for such
+    parts): every part placed once, the layout clean at the spacing."""
+    rng = np.random.default_rng(3)
+    parts = [FlatPanel(_arc_strip(float(rng.uniform(800, 6000)),
+                                  float(rng.uniform(3000, 30000) * rng.choice([-1, 1])),
+                                  500.0, 200), id=f"S{i}") for i in range(15)]
+    sheets = layout(parts, sheet=(12000.0, 3000.0), margin=10.0, spacing=5.0)
+    got = Counter(p.id for s in sheets for p in s.parts)
+    assert got == Counter(p.id for p in parts)
+    verify_layout(sheets, spacing=5.0 * 0.999)
+    need = math.ceil(sum(Polygon(p.outline).area for p in parts) / (11980.0 * 2980.0))
+    assert len(sheets) <= need + 1

@@ -537,6 +537,18 @@ def _pack_rect_one(outlines: list[NDArray[np.float64]], usable: tuple[float, flo
     return [sorted(placed[b], key=lambda t: t[0]) for b in sorted(placed)]
 
 
+def _holding_shape(outline: NDArray[np.float64], spacing: float) -> NDArray[np.float64]:
+    """A simple polygon that holds ``outline`` and lies within 3·tol of it, with fewer
+    vertices: grown by 2·tol and simplified within tol (tol 5 % of the spacing, at
+    least 1e-3 of the part's short side); the outline itself where that fails."""
+    o = np.asarray(outline, dtype=np.float64)
+    tol = max(0.05 * spacing, 1e-3 * float(np.ptp(o, axis=0).min()))
+    test = Polygon(o).buffer(2 * tol, join_style="mitre").simplify(tol)
+    if test.geom_type == "Polygon" and test.is_valid and not test.interiors:
+        return np.asarray(test.exterior.coords)[:-1]
+    return o
+
+
 def _pack_shape(outlines: list[NDArray[np.float64]], usable: tuple[float, float],
                 margin: float, spacing: float, rotate: bool, time_limit: float, seed: int
                 ) -> Placement:
@@ -545,8 +557,12 @@ def _pack_shape(outlines: list[NDArray[np.float64]], usable: tuple[float, float]
     remaining = list(range(len(outlines)))
     sheets: Placement = []
     eps = 1e-3 * max(usable)          # spyrrow works in single precision
+    # sparrow nests shapes that hold the outlines with fewer vertices (a strip has one
+    # per ruling): its time grows with them, past its time limit (4.3 s a sheet of long
+    # strips for 2 s asked)
+    shapes = [_holding_shape(o, spacing) for o in outlines]
     while remaining:
-        items = [spyrrow.Item(str(i), [(float(x), float(y)) for x, y in outlines[i]],
+        items = [spyrrow.Item(str(i), [(float(x), float(y)) for x, y in shapes[i]],
                               demand=1, allowed_orientations=None if rotate else [0.0])
                  for i in remaining]
         inst = spyrrow.StripPackingInstance("fabkit", float(usable[1] - 2 * eps), items)
@@ -761,11 +777,17 @@ def _find_place(outline: NDArray[np.float64], placed: list[Polygon],
     clear = _clearance(spacing)
     if obstacle is None:
         obstacle = _obstacle(placed, spacing)
-    # contact candidates: a part's vertex on a corner of the placed parts grown by the
-    # spacing (mitred, so a contact there is at least the spacing away); they find the
-    # tight spots a grid misses (parallelograms stacked along their slanted sides)
-    corners = np.concatenate([shapely.get_coordinates(p.buffer(clear, join_style="mitre"))
-                              for p in placed]) if placed else np.zeros((0, 2))
+    # contact candidates: a vertex of the part's test shape (below) on a corner of the
+    # placed parts grown by the spacing (mitred, so a contact there is at least the
+    # spacing away); they find the tight spots a grid misses (parallelograms stacked
+    # along their slanted sides). Both simplified within the test shape's tolerance,
+    # the corners grown by two more: a strip's outline has a vertex per ruling along
+    # its long edges, and every vertex against every corner made millions of candidates
+    # per search (60 strips of 400 vertices on 12 m sheets: over 10 minutes)
+    tol0 = max(0.05 * spacing, 1e-3 * float(np.ptp(np.asarray(outline), axis=0).min()))
+    corners = np.concatenate([shapely.get_coordinates(
+        p.buffer(clear + 2 * tol0, join_style="mitre").simplify(tol0)) for p in placed]) \
+        if placed else np.zeros((0, 2))
     edges_x = [margin] + [p.bounds[2] + clear for p in placed]
     edges_y = [margin] + [p.bounds[3] + clear for p in placed]
     best: tuple[float, float, NDArray[np.float64]] | None = None
@@ -780,16 +802,13 @@ def _find_place(outline: NDArray[np.float64], placed: list[Polygon],
         ys = _axis(margin, margin + usable[1] - h, step, edges_y)
         if not xs.size or not ys.size:
             continue
-        # the test shape: the outline grown by 2·tol and simplified within tol, so it
-        # holds the outline (fewer vertices, and a free test shape means a free part)
-        tol = max(0.05 * spacing, 1e-3 * float(min(w, h)))
-        test = Polygon(o).buffer(2 * tol, join_style="mitre").simplify(tol)
-        oc = np.asarray(test.exterior.coords)[:-1] if test.geom_type == "Polygon" and \
-            test.is_valid and not test.interiors else o
+        # the test shape holds the outline (fewer vertices, and a free test shape
+        # means a free part)
+        oc = _holding_shape(o, spacing)
         gx, gy = np.meshgrid(xs, ys)
         off = np.column_stack([gx.ravel(), gy.ravel()])
         if len(corners):
-            touch = (corners[:, None, :] - o[None, :, :]).reshape(-1, 2)
+            touch = (corners[:, None, :] - oc[None, :, :]).reshape(-1, 2)
             ok = ((touch[:, 0] >= margin - 1e-9) & (touch[:, 0] <= margin + usable[0] - w + 1e-9)
                   & (touch[:, 1] >= margin - 1e-9) & (touch[:, 1] <= margin + usable[1] - h
                                                       + 1e-9))
@@ -824,8 +843,14 @@ def _clearance(spacing: float) -> float:
 
 
 def _obstacle(placed: list[Polygon], spacing: float) -> Any:
-    """Where no part may reach: the placed parts grown by the spacing (prepared)."""
-    ob = shapely.union_all([p.buffer(_clearance(spacing), join_style="round", quad_segs=4)
+    """Where no part may reach: the placed parts grown by the spacing (prepared).
+
+    Each part is simplified within t = 5 % of the spacing and grown by t more, so the
+    obstacle holds the exact one and lies within 2t of it: a strip's vertex per ruling
+    made every point test against it slow."""
+    t = 0.05 * spacing
+    ob = shapely.union_all([p.simplify(t).buffer(_clearance(spacing) + t, join_style="round",
+                                                 quad_segs=4)
                             for p in placed]) if placed else Polygon()
     shapely.prepare(ob)
     return ob
