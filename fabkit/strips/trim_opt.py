@@ -131,6 +131,9 @@ class _Joint(SparseResiduals):
         """
         out = []
         x = self.x0
+        # the panel width of reference (once: a median over every trim of the problem
+        # per pair of panels was most of the setup on a pattern of many panels)
+        wref = float(np.median(np.abs(self.x0)) * 2) + 1e-300
         by_curve: dict[int, list[tuple[int, float]]] = {}
         for j, pl in enumerate(self.plans):
             for side in (1.0, -1.0):
@@ -159,7 +162,6 @@ class _Joint(SparseResiduals):
                     dist = np.where(cross, np.linalg.norm(Y - Ea[:, None], axis=2), np.inf)
                     jj = np.argmin(dist, axis=1)
                     ii = np.arange(len(Ea))
-                    wref = float(np.median(np.abs(self.x0)) * 2) + 1e-300
                     ok = dist[ii, jj] < 0.25 * wref
                     if ok.any():
                         out.append((ja, sa, jb, sb, ii[ok], jj[ok], sg[ii[ok], jj[ok]], u[ok]))
