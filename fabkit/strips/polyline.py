@@ -3,7 +3,7 @@ tangent-developable steps interpolate over (paper 1 §3.1, steps 2–3)."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -56,18 +56,39 @@ def _line_polyline(c: NDArray[np.float64], r: NDArray[np.float64], P: NDArray[np
     return best_v, best_d, best_end
 
 
+class PolylineIndex:
+    """A polyline's segments and the k-d trees of its vertices and segment midpoints,
+    built once for repeated closest-point queries against it (:func:`_segment_of`; the
+    joint trim queries the same seam curves at every evaluation)."""
+
+    def __init__(self, P: NDArray[np.float64]) -> None:
+        self.P = np.asarray(P, dtype=np.float64)
+        self.p0, self.d = self.P[:-1], np.diff(self.P, axis=0)
+        self.cc = np.maximum(_dot(self.d, self.d), 1e-300)
+        self.half = 0.5 * float(np.sqrt(self.cc.max()))
+        self._trees: tuple[Any, Any] | None = None
+
+    def trees(self) -> tuple[Any, Any]:
+        if self._trees is None:
+            self._trees = (cKDTree(self.P), cKDTree(self.p0 + 0.5 * self.d))
+        return self._trees
+
+
 def _point_polyline(X: NDArray[np.float64], P: NDArray[np.float64],
+                    index: PolylineIndex | None = None,
                     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
     """Closest points on a polyline: ``q`` (n, 3), unit segment direction (n, 3), and
-    whether ``q`` is inside its segment (not at a polyline vertex)."""
-    j, sj = _segment_of(X, P)
+    whether ``q`` is inside its segment (not at a polyline vertex). ``index``: the
+    polyline's :class:`PolylineIndex`, for repeated queries."""
+    j, sj = _segment_of(X, P, index)
     d = np.diff(P, axis=0)
     q = P[:-1][j] + sj[:, None] * d[j]
     t = d[j] / np.sqrt(np.maximum(_dot(d[j], d[j]), 1e-300))[:, None]
     return q, t, (sj > 0.0) & (sj < 1.0)
 
 
-def _segment_of(X: NDArray[np.float64], P: NDArray[np.float64]
+def _segment_of(X: NDArray[np.float64], P: NDArray[np.float64],
+                index: PolylineIndex | None = None,
                 ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
     """Where the closest points of ``X`` on the polyline ``P`` are: segment index ``j``
     (n,) and parameter ``s`` in [0, 1] on it (the point ``(1 − s) P[j] + s P[j+1]``).
@@ -76,20 +97,20 @@ def _segment_of(X: NDArray[np.float64], P: NDArray[np.float64]
     through a k-d tree: the nearest vertex at distance ρ bounds the answer, so only the
     segments whose midpoints lie within ρ + (longest segment)/2 are candidates; of
     equally near segments the first is taken, as a search over all of them would."""
-    p0, d = P[:-1], np.diff(P, axis=0)
+    ix = index if index is not None else PolylineIndex(P)
+    p0, d, cc = ix.p0, ix.d, ix.cc
     m = len(d)
     n = len(X)
-    cc = np.maximum(_dot(d, d), 1e-300)
     if n * m <= 20_000:
         w = X[:, None, :] - p0[None]
         s = np.clip(np.einsum("nmj,mj->nm", w, d) / cc[None], 0.0, 1.0)
         g = w - s[..., None] * d[None]
         j = np.argmin(np.einsum("nmj,nmj->nm", g, g), axis=1)
         return j.astype(np.int64), s[np.arange(n), j]
-    rho, _ = cKDTree(P).query(X)
-    half = 0.5 * float(np.sqrt(cc.max()))
-    near = cKDTree(p0 + 0.5 * d).query_ball_point(X, rho + half * (1 + 1e-9) + 1e-12,
-                                                  return_sorted=False)
+    vertices, midpoints = ix.trees()
+    rho, _ = vertices.query(X)
+    near = midpoints.query_ball_point(X, rho + ix.half * (1 + 1e-9) + 1e-12,
+                                      return_sorted=False)
     cnt = np.fromiter((len(c) for c in near), np.int64, n)
     cand = np.fromiter((i for c in near for i in c), np.int64, int(cnt.sum()))
     owner = np.repeat(np.arange(n), cnt)

@@ -33,7 +33,7 @@ from scipy.optimize import least_squares
 
 from fabkit._util.arrays import dot as _dot
 from fabkit._util.arrays import unit as _unit
-from fabkit.strips.polyline import _point_polyline
+from fabkit.strips.polyline import PolylineIndex, _point_polyline
 from fabkit.strips.strip import ACROSS
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -97,6 +97,10 @@ class SparseResiduals:
         return self.evaluate(x)[1]
 
 
+def _index_of(P: NDArray[np.float64] | None) -> PolylineIndex | None:
+    return None if P is None else PolylineIndex(P)
+
+
 class _Joint(SparseResiduals):
     """The joint least-squares problem over the trims of all panels."""
 
@@ -112,6 +116,9 @@ class _Joint(SparseResiduals):
         self.nvar = n
         self.x0 = np.concatenate([np.concatenate([pl.v[1.0], pl.v[-1.0]]) for pl in plans])
         self.pairs = self._seam_pairs()
+        # the seam curves' k-d trees, built once for all evaluations
+        self.index = [{side: _index_of(pl.polylines.get(side)) for side in (1.0, -1.0)}
+                      for pl in plans]
         self._key: bytes | None = None
         self._val: tuple[NDArray[np.float64], sp.csr_matrix] | None = None
 
@@ -199,7 +206,7 @@ class _Joint(SparseResiduals):
                     wn = w["neighbour"]
                     free = ~has if P is not None else np.ones(k, bool)
                     if has.any() and P is not None:
-                        q, t, inside = _point_polyline(X[has], P)
+                        q, t, inside = _point_polyline(X[has], P, self.index[j][side])
                         d = X[has] - q
                         M = np.broadcast_to(np.eye(3), (len(q), 3, 3)) \
                             - inside[:, None, None] * (t[:, :, None] * t[:, None, :])
@@ -318,6 +325,7 @@ class _TrimProblem(SparseResiduals):
         self.c = center
         self.lam = lam
         self.nbr = nbr
+        self.nbr_index = tuple(_index_of(P) for P in nbr)
         self.has_nbr = has_nbr
         self.k = k = len(center)
         self.x0 = np.concatenate([A0.ravel(), B0.ravel()])
@@ -388,14 +396,15 @@ class _TrimProblem(SparseResiduals):
         # neighbour geodesics (distance fields of the single geodesics)
         x0A = self.x0[:3 * k].reshape(k, 3)
         x0B = self.x0[3 * k:].reshape(k, 3)
-        for X, X0, P, has, base in ((A, x0A, self.nbr[0], self.has_nbr[0], self._ia(idx)),
-                                    (B, x0B, self.nbr[1], self.has_nbr[1], self._ib(idx))):
+        for X, X0, P, ix, has, base in (
+                (A, x0A, self.nbr[0], self.nbr_index[0], self.has_nbr[0], self._ia(idx)),
+                (B, x0B, self.nbr[1], self.nbr_index[1], self.has_nbr[1], self._ib(idx))):
             if w["neighbour"] <= 0:
                 break
             r3 = X - X0
             M = np.broadcast_to(eye, (k, 3, 3)).copy()
             if P is not None and has.any():
-                q, t, inside = _point_polyline(X[has], P)
+                q, t, inside = _point_polyline(X[has], P, ix)
                 r3[has] = X[has] - q
                 M[has] -= inside[:, None, None] * (t[:, :, None] * t[:, None, :])
             block3(w["neighbour"] * r3, [base], [w["neighbour"] * M])
