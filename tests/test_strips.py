@@ -789,6 +789,44 @@ def test_joint_trim_jacobian_matches_finite_differences(roof_setup):
     assert np.mean(row_err < 1e-4) > 0.95
 
 
+def test_joint_seam_pairs_are_the_dense_scan_of_every_segment(roof_setup):
+    """_Joint._seam_pairs ties each edge point to the closest crossing of the facing
+    edge within a quarter of the width, found through k-d trees
+    (evaluation._closest_crossings_many); the same as scanning every segment."""
+    from fabkit.strips.trim_opt import TrimPlan, _Joint
+    s, cs = roof_setup
+    td = S.tangent_developable(s, cs[:7], spacing=150.0, optimize=False)
+    plans = []
+    for t in td:
+        r = (t.left - t.right) / t.widths[:, None]
+        q = t.right + np.einsum("ij,ij->i", t.center - t.right, r)[:, None] * r
+        nb = {1.0: t.meta["neighbours"]["left"], -1.0: t.meta["neighbours"]["right"]}
+        poly = {sd: None if j is None else np.asarray(cs[j].points) for sd, j in nb.items()}
+        has = {sd: np.full(len(t), j is not None) for sd, j in nb.items()}
+        v = {1.0: np.einsum("ij,ij->i", t.left - q, r), -1.0: np.einsum("ij,ij->i", t.right - q, r)}
+        plans.append(TrimPlan(q, r, np.asarray(t.normals), v, has, nb, poly))
+    prob = _Joint(plans, dict(S.DEFAULT_WEIGHTS))
+    wref = float(np.median(np.abs(prob.x0)) * 2)
+    assert len(prob.pairs) >= 3
+    for ja, sa, jb, sb, ii, jj, sg, u in prob.pairs:
+        Ea, Eb = prob.edge(prob.x0, ja, sa), prob.edge(prob.x0, jb, sb)
+        t = np.gradient(Ea, axis=0)
+        t /= np.linalg.norm(t, axis=1)[:, None]
+        d0 = np.einsum("imj,ij->im", Eb[None, :-1] - Ea[:, None], t)
+        d1 = np.einsum("imj,ij->im", Eb[None, 1:] - Ea[:, None], t)
+        cross = (d0 * d1 <= 0) & (d0 != d1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lam = np.where(cross, d0 / (d0 - d1), 0.0)
+        Y = (1 - lam)[..., None] * Eb[None, :-1] + lam[..., None] * Eb[None, 1:]
+        dist = np.where(cross, np.linalg.norm(Y - Ea[:, None], axis=2), np.inf)
+        j_ref = np.argmin(dist, axis=1)
+        i_ref = np.flatnonzero(dist[np.arange(len(Ea)), j_ref] < 0.25 * wref)
+        assert ii.tolist() == i_ref.tolist()
+        assert jj.tolist() == j_ref[i_ref].tolist()
+        np.testing.assert_allclose(sg, lam[i_ref, j_ref[i_ref]], atol=1e-9)
+        assert np.allclose(np.linalg.norm(u, axis=1), 1.0)
+
+
 def test_bad_optimize_mode(cyl):
     with pytest.raises(InvalidInput, match="optimize must be True, False or one of trim, free"):
         S.tangent_developable(cyl, [helix(cyl, n=11)], width=10.0, optimize="joint")

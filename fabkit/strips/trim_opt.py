@@ -33,6 +33,7 @@ from scipy.optimize import least_squares
 
 from fabkit._util.arrays import dot as _dot
 from fabkit._util.arrays import unit as _unit
+from fabkit.strips.evaluation import _closest_crossings_many
 from fabkit.strips.polyline import PolylineIndex, _point_polyline
 from fabkit.strips.strip import ACROSS
 
@@ -136,7 +137,7 @@ class _Joint(SparseResiduals):
         normal to a's edge, within a quarter of the panel width) is tied to that
         crossing ``(1 − σ) Y_j + σ Y_{j+1}``, measured along the across direction u.
         """
-        out = []
+        out: list[tuple[Any, ...]] = []
         x = self.x0
         # the panel width of reference (once: a median over every trim of the problem
         # per pair of panels was most of the setup on a pattern of many panels)
@@ -147,31 +148,46 @@ class _Joint(SparseResiduals):
                 m = pl.neighbours.get(side)
                 if m is not None and pl.has[side].any():
                     by_curve.setdefault(m, []).append((j, side))
-        for ends in by_curve.values():
-            for ja, sa in ends:
-                for jb, sb in ends:
-                    if ja >= jb:
-                        continue
-                    Ea, Eb = self.edge(x, ja, sa), self.edge(x, jb, sb)
-                    if len(Eb) < 2 or len(Ea) < 2:
-                        continue
-                    t = _unit(np.gradient(Ea, axis=0))
-                    N = self.plans[ja].normals
-                    u = _unit(np.cross(N, t))
-                    u = np.where((_dot(u, Ea - self.plans[ja].center) < 0)[:, None], -u, u)
-                    # crossing of each segment of Eb with the plane through Ea[i] ⟂ t[i]
-                    d0 = np.einsum("imj,ij->im", Eb[None, :-1] - Ea[:, None], t)
-                    d1 = np.einsum("imj,ij->im", Eb[None, 1:] - Ea[:, None], t)
-                    cross = (d0 * d1 <= 0) & (d0 != d1)
-                    with np.errstate(divide="ignore", invalid="ignore"):
-                        sg = np.where(cross, d0 / (d0 - d1), 0.0)
-                    Y = (1 - sg)[..., None] * Eb[None, :-1] + sg[..., None] * Eb[None, 1:]
-                    dist = np.where(cross, np.linalg.norm(Y - Ea[:, None], axis=2), np.inf)
-                    jj = np.argmin(dist, axis=1)
-                    ii = np.arange(len(Ea))
-                    ok = dist[ii, jj] < 0.25 * wref
-                    if ok.any():
-                        out.append((ja, sa, jb, sb, ii[ok], jj[ok], sg[ii[ok], jj[ok]], u[ok]))
+        # every ordered pair of panels facing each other across a shared curve; the
+        # crossings of all of them in one k-d tree search (as the evaluation measures
+        # its seams: strips.evaluation._closest_crossings_many), not a dense matrix of
+        # every point of a's edge against every segment of b's (the half tunnel at
+        # 500 mm spent minutes building those)
+        pairs = [(ja, sa, jb, sb) for ends in by_curve.values()
+                 for ja, sa in ends for jb, sb in ends if ja < jb]
+        EA, TA, UA, EB = [], [], [], []
+        for ja, sa, jb, sb in pairs:
+            Ea, Eb = self.edge(x, ja, sa), self.edge(x, jb, sb)
+            t = _unit(np.gradient(Ea, axis=0)) if len(Ea) >= 2 else np.zeros_like(Ea)
+            u = _unit(np.cross(self.plans[ja].normals, t))
+            u = np.where((_dot(u, Ea - self.plans[ja].center) < 0)[:, None], -u, u)
+            ok_len = len(Ea) >= 2 and len(Eb) >= 2
+            EA.append(Ea if ok_len else Ea[:0])
+            TA.append(t if ok_len else t[:0])
+            UA.append(u)
+            EB.append(Eb if ok_len else Eb[:0])
+        if not pairs:
+            return out
+        na = np.array([len(e) for e in EA], np.int64)
+        starts_b = np.concatenate([[0], np.cumsum([len(e) for e in EB])]).astype(np.int64)
+        Eb_all = np.concatenate(EB)
+        jbest, dist, _ = _closest_crossings_many(
+            np.concatenate(EA), np.concatenate(TA), Eb_all,
+            np.repeat(np.arange(len(pairs)), na), starts_b,
+            np.full(len(pairs), 0.25 * wref))
+        at = np.concatenate([[0], np.cumsum(na)])
+        for q, (ja, sa, jb, sb) in enumerate(pairs):
+            a0, a1 = int(at[q]), int(at[q + 1])
+            ok = dist[a0:a1] < 0.25 * wref
+            if not ok.any():
+                continue
+            ii = np.flatnonzero(ok)
+            jj = jbest[a0:a1][ok]
+            Ea, Eb, t = EA[q], EB[q], TA[q]
+            d0 = _dot(Eb[jj] - Ea[ii], t[ii])
+            d1 = _dot(Eb[jj + 1] - Ea[ii], t[ii])
+            sg = d0 / (d0 - d1)
+            out.append((ja, sa, jb, sb, ii, jj, sg, UA[q][ok]))
         return out
 
     def evaluate(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], sp.csr_matrix]:
