@@ -754,12 +754,9 @@ def test_turning_rate_limit_keeps_the_fan_regular():
     assert np.allclose(lim[far], th[far])
 
 
-def test_joint_trim_jacobian_matches_finite_differences(roof_setup):
-    # the joint step 4 (trims of all panels, seams tied): analytic sparse Jacobian
-    # against central differences of its residuals
-    from fabkit.strips.trim_opt import TrimPlan, _Joint
-    s, cs = roof_setup
-    td = S.tangent_developable(s, cs[:5], spacing=150.0, optimize=False)
+def _trim_plans(td, cs):
+    """The joint trim's plans of tangent-developable panels ``td`` on curves ``cs``."""
+    from fabkit.strips.trim_opt import TrimPlan
     plans = []
     for t in td:
         r = (t.left - t.right) / t.widths[:, None]
@@ -769,6 +766,16 @@ def test_joint_trim_jacobian_matches_finite_differences(roof_setup):
         has = {sd: np.full(len(t), j is not None) for sd, j in nb.items()}
         v = {1.0: np.einsum("ij,ij->i", t.left - q, r), -1.0: np.einsum("ij,ij->i", t.right - q, r)}
         plans.append(TrimPlan(q, r, np.asarray(t.normals), v, has, nb, poly))
+    return plans
+
+
+def test_joint_trim_jacobian_matches_finite_differences(roof_setup):
+    # the joint step 4 (trims of all panels, seams tied): analytic sparse Jacobian
+    # against central differences of its residuals
+    from fabkit.strips.trim_opt import _Joint
+    s, cs = roof_setup
+    td = S.tangent_developable(s, cs[:5], spacing=150.0, optimize=False)
+    plans = _trim_plans(td, cs)
     prob = _Joint(plans, dict(S.DEFAULT_WEIGHTS))
     assert len(prob.pairs) == 2  # curves 1 and 3 are seams of two panels each
     rng = np.random.default_rng(5)
@@ -793,18 +800,10 @@ def test_joint_seam_pairs_are_the_dense_scan_of_every_segment(roof_setup):
     """_Joint._seam_pairs ties each edge point to the closest crossing of the facing
     edge within a quarter of the width, found through k-d trees
     (evaluation._closest_crossings_many); the same as scanning every segment."""
-    from fabkit.strips.trim_opt import TrimPlan, _Joint
+    from fabkit.strips.trim_opt import _Joint
     s, cs = roof_setup
     td = S.tangent_developable(s, cs[:7], spacing=150.0, optimize=False)
-    plans = []
-    for t in td:
-        r = (t.left - t.right) / t.widths[:, None]
-        q = t.right + np.einsum("ij,ij->i", t.center - t.right, r)[:, None] * r
-        nb = {1.0: t.meta["neighbours"]["left"], -1.0: t.meta["neighbours"]["right"]}
-        poly = {sd: None if j is None else np.asarray(cs[j].points) for sd, j in nb.items()}
-        has = {sd: np.full(len(t), j is not None) for sd, j in nb.items()}
-        v = {1.0: np.einsum("ij,ij->i", t.left - q, r), -1.0: np.einsum("ij,ij->i", t.right - q, r)}
-        plans.append(TrimPlan(q, r, np.asarray(t.normals), v, has, nb, poly))
+    plans = _trim_plans(td, cs)
     prob = _Joint(plans, dict(S.DEFAULT_WEIGHTS))
     wref = float(np.median(np.abs(prob.x0)) * 2)
     assert len(prob.pairs) >= 3
