@@ -735,7 +735,8 @@ def _retrimmed(surface: Surface, st: Strip, plan: TrimPlan, v: dict[float, Any],
     meta = out.meta
     _diagnose(out, surface)
     meta["developability"]["after"] = _k_figures(out)
-    meta["fit"]["after"] = {"neighbour_distance_max": _nbr_dist(A, Bt, nb, has),
+    ends = (np.asarray(out.left), np.asarray(out.right))   # as trimmed at the fold
+    meta["fit"]["after"] = {"neighbour_distance_max": _nbr_dist(*ends, nb, has),
                             "deviation_max": out.meta["deviation_max"]}
     meta["optimization"] = report
     return out
