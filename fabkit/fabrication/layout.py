@@ -537,12 +537,18 @@ def _pack_rect_one(outlines: list[NDArray[np.float64]], usable: tuple[float, flo
     return [sorted(placed[b], key=lambda t: t[0]) for b in sorted(placed)]
 
 
+def _holding_tol(outline: NDArray[np.float64], spacing: float) -> float:
+    """The tolerance of :func:`_holding_shape`: 5 % of the spacing, at least 1e-3 of the
+    part's short side."""
+    return max(0.05 * spacing, 1e-3 * float(np.ptp(np.asarray(outline), axis=0).min()))
+
+
 def _holding_shape(outline: NDArray[np.float64], spacing: float) -> NDArray[np.float64]:
     """A simple polygon that holds ``outline`` and lies within 3·tol of it, with fewer
-    vertices: grown by 2·tol and simplified within tol (tol 5 % of the spacing, at
-    least 1e-3 of the part's short side); the outline itself where that fails."""
+    vertices: grown by 2·tol and simplified within tol (:func:`_holding_tol`); the
+    outline itself where that fails."""
     o = np.asarray(outline, dtype=np.float64)
-    tol = max(0.05 * spacing, 1e-3 * float(np.ptp(o, axis=0).min()))
+    tol = _holding_tol(o, spacing)
     test = Polygon(o).buffer(2 * tol, join_style="mitre").simplify(tol)
     if test.geom_type == "Polygon" and test.is_valid and not test.interiors:
         return np.asarray(test.exterior.coords)[:-1]
@@ -784,7 +790,7 @@ def _find_place(outline: NDArray[np.float64], placed: list[Polygon],
     # the corners grown by two more: a strip's outline has a vertex per ruling along
     # its long edges, and every vertex against every corner made millions of candidates
     # per search (60 strips of 400 vertices on 12 m sheets: over 10 minutes)
-    tol0 = max(0.05 * spacing, 1e-3 * float(np.ptp(np.asarray(outline), axis=0).min()))
+    tol0 = _holding_tol(outline, spacing)
     corners = np.concatenate([shapely.get_coordinates(
         p.buffer(clear + 2 * tol0, join_style="mitre").simplify(tol0)) for p in placed]) \
         if placed else np.zeros((0, 2))
