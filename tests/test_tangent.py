@@ -356,3 +356,39 @@ def test_closest_segments_of_a_long_polyline_are_those_of_the_full_search():
     assert np.allclose(p0[j] + s[:, None] * d[j],
                        p0[dist.argmin(1)] + s_all[np.arange(len(X)), dist.argmin(1)][:, None]
                        * d[dist.argmin(1)], atol=1e-12)
+
+
+def test_polyline_set_asks_each_point_of_its_own_polyline():
+    """PolylineSet.closest (the joint trim's query of all panels at once) gives each
+    point the closest point of its own polyline, as the search over every segment of
+    that polyline does: three helices of different sampling, overlapping in space (so a
+    point's nearest vertex is often another polyline's), points around them, points on
+    their vertices (ties: the first segment) and points far from their own polyline."""
+    from fabkit.strips.polyline import PolylineSet
+
+    rng = np.random.default_rng(11)
+    polys = []
+    for n, z0 in ((3000, 0.0), (400, 0.2), (57, -0.1)):
+        t = np.linspace(0.0, 6.0, n)
+        polys.append(np.stack([5 * np.cos(t), 5 * np.sin(t), z0 + 0.3 * t
+                               + 0.01 * rng.standard_normal(n)], 1))
+    X, which = [], []
+    for m, P in enumerate(polys):
+        X += [P[rng.integers(0, len(P), 300)] + 0.7 * rng.standard_normal((300, 3)),
+              P[rng.integers(1, len(P) - 1, 20)], 40.0 * rng.standard_normal((10, 3))]
+        which += [m] * 330
+    Xa, wa = np.concatenate(X), np.array(which)
+    rng.shuffle(order := np.arange(len(Xa)))
+    Xa, wa = Xa[order], wa[order]
+    q, t, inside = PolylineSet(polys).closest(Xa, wa)
+    for m, P in enumerate(polys):
+        sel = wa == m
+        p0, d = P[:-1], np.diff(P, axis=0)
+        w = Xa[sel][:, None] - p0[None]
+        s_all = np.clip(np.einsum("nmj,mj->nm", w, d) / np.einsum("mj,mj->m", d, d), 0, 1)
+        g = w - s_all[..., None] * d
+        j = np.einsum("nmj,nmj->nm", g, g).argmin(axis=1)
+        n = np.arange(len(j))
+        assert np.allclose(q[sel], p0[j] + s_all[n, j][:, None] * d[j], atol=1e-12)
+        assert np.allclose(t[sel], d[j] / np.linalg.norm(d[j], axis=1)[:, None], atol=1e-12)
+        assert np.array_equal(inside[sel], (s_all[n, j] > 0) & (s_all[n, j] < 1))

@@ -74,6 +74,89 @@ class PolylineIndex:
         return self._trees
 
 
+class PolylineSet:
+    """Several polylines for closest-point queries in which each point asks its own one
+    (:meth:`closest`): the joint trim asks, at every evaluation, where each trim point of
+    every panel lies on its seam curve, hundreds of polylines on a large pattern.
+
+    The polylines lie side by side along x, ``pitch`` apart, in one k-d tree of vertices
+    and one of segment midpoints (shifted copies: they choose candidates only; distances
+    are computed from the given coordinates). The nearest vertex of a point's own
+    polyline at distance ρ bounds the answer, so the candidates are its own segments
+    with midpoints within ρ + (its longest segment)/2, as in :func:`_segment_of`. A point
+    whose nearest vertex in the tree is another polyline's (far from its own) is asked
+    of its own polyline alone."""
+
+    def __init__(self, polylines: list[NDArray[np.float64]]) -> None:
+        Ps = [np.asarray(P, dtype=np.float64).reshape(-1, 3) for P in polylines]
+        if not Ps or any(len(P) < 2 for P in Ps):
+            raise ValueError("PolylineSet needs polylines of at least two points")
+        self.polylines = Ps
+        nv = np.array([len(P) for P in Ps], np.int64)
+        self.vstart = np.concatenate([[0], np.cumsum(nv)]).astype(np.int64)
+        self.sstart = np.concatenate([[0], np.cumsum(nv - 1)]).astype(np.int64)
+        V = np.concatenate(Ps)
+        seg = np.concatenate([np.arange(a, b - 1) for a, b in zip(self.vstart[:-1],
+                                                                  self.vstart[1:])])
+        self.p0, self.d = V[seg], V[seg + 1] - V[seg]
+        self.cc = np.maximum(_dot(self.d, self.d), 1e-300)
+        self.owner_v = np.repeat(np.arange(len(Ps)), nv)
+        self.owner_s = np.repeat(np.arange(len(Ps)), nv - 1)
+        self.half = np.zeros(len(Ps))
+        np.maximum.at(self.half, self.owner_s, 0.5 * np.sqrt(self.cc))
+        lo = V.min(axis=0)
+        span = float(np.max(V.max(axis=0) - lo))
+        self.pitch = 4.0 * span + 1.0
+        self.lo = lo
+        # rounding of the shifted coordinates, covered by the candidates' radius
+        self.margin = 1e-12 * (self.pitch * len(Ps) + span + 1.0)
+        self._tv = cKDTree(self._shifted(V, self.owner_v))
+        self._tm = cKDTree(self._shifted(self.p0 + 0.5 * self.d, self.owner_s))
+        self._own: dict[int, PolylineIndex] = {}
+
+    def _shifted(self, X: NDArray[np.float64], which: NDArray[np.int64]) -> NDArray[np.float64]:
+        Y = X - self.lo
+        Y[:, 0] += self.pitch * which
+        return Y
+
+    def closest(self, X: NDArray[np.float64], which: NDArray[np.int64],
+                ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+        """:func:`_point_polyline` of every point ``X[i]`` on polyline ``which[i]``."""
+        X = np.asarray(X, dtype=np.float64).reshape(-1, 3)
+        which = np.asarray(which, dtype=np.int64)
+        n = len(X)
+        j = np.zeros(n, np.int64)                    # global segment index
+        sj = np.zeros(n)
+        Xs = self._shifted(X, which)
+        rho, iv = self._tv.query(Xs)
+        own = self.owner_v[iv] == which
+        pts = np.flatnonzero(own)
+        if pts.size:
+            near = self._tm.query_ball_point(
+                Xs[pts], rho[pts] + self.half[which[pts]] * (1 + 1e-9) + self.margin,
+                return_sorted=False)
+            cnt = np.fromiter((len(c) for c in near), np.int64, len(pts))
+            cand = np.fromiter((i for c in near for i in c), np.int64, int(cnt.sum()))
+            owner = np.repeat(pts, cnt)
+            keep = self.owner_s[cand] == which[owner]
+            cand, owner = cand[keep], owner[keep]
+            w = X[owner] - self.p0[cand]
+            s = np.clip(_dot(w, self.d[cand]) / self.cc[cand], 0.0, 1.0)
+            g = w - s[:, None] * self.d[cand]
+            dist = _dot(g, g)
+            order = np.lexsort((cand, dist, owner))  # by point, then distance, then segment
+            first = order[np.r_[0, np.flatnonzero(np.diff(owner[order])) + 1]]
+            j[owner[first]], sj[owner[first]] = cand[first], s[first]
+        for i in np.flatnonzero(~own).tolist():     # far from its own polyline
+            m = int(which[i])
+            ix = self._own.setdefault(m, PolylineIndex(self.polylines[m]))
+            jl, sl = _segment_of(X[i:i + 1], ix.P, ix)
+            j[i], sj[i] = self.sstart[m] + jl[0], sl[0]
+        q = self.p0[j] + sj[:, None] * self.d[j]
+        t = self.d[j] / np.sqrt(self.cc[j])[:, None]
+        return q, t, (sj > 0.0) & (sj < 1.0)
+
+
 def _point_polyline(X: NDArray[np.float64], P: NDArray[np.float64],
                     index: PolylineIndex | None = None,
                     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:

@@ -34,7 +34,7 @@ from scipy.optimize import least_squares
 from fabkit._util.arrays import dot as _dot
 from fabkit._util.arrays import unit as _unit
 from fabkit.strips.evaluation import _closest_crossings_many
-from fabkit.strips.polyline import PolylineIndex, _point_polyline
+from fabkit.strips.polyline import PolylineIndex, PolylineSet, _point_polyline
 from fabkit.strips.strip import ACROSS
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -117,11 +117,63 @@ class _Joint(SparseResiduals):
         self.nvar = n
         self.x0 = np.concatenate([np.concatenate([pl.v[1.0], pl.v[-1.0]]) for pl in plans])
         self.pairs = self._seam_pairs()
-        # the seam curves' k-d trees, built once for all evaluations
-        self.index = [{side: _index_of(pl.polylines.get(side)) for side in (1.0, -1.0)}
-                      for pl in plans]
+        self._layout()
         self._key: bytes | None = None
         self._val: tuple[NDArray[np.float64], sp.csr_matrix] | None = None
+
+    def _layout(self) -> None:
+        """The residual blocks as index arrays over all panels, for one vectorised
+        evaluation (a Python loop over the panel sides, each with its own closest-point
+        query, was most of the joint trim on a pattern of hundreds of panels).
+
+        Unknown ``g`` is the trim of one ruling on one side; its edge point is
+        ``C[g] + x[g]·R[g]``."""
+        C: list[NDArray[np.float64]] = []
+        R: list[NDArray[np.float64]] = []
+        gn: list[NDArray[np.int64]] = []
+        which: list[NDArray[np.int64]] = []
+        gf: list[NDArray[np.int64]] = []
+        gm: list[NDArray[np.int64]] = []
+        polys: list[NDArray[np.float64]] = []
+        seen: dict[int, int] = {}
+        for j, pl in enumerate(self.plans):
+            k = len(pl.center)
+            idx = np.arange(k)
+            for side in (1.0, -1.0):
+                o = self.off[j][side]
+                C.append(pl.center)
+                R.append(pl.rulings)
+                P = pl.polylines.get(side)
+                has = pl.has[side]
+                if has.any() and P is not None:
+                    gn.append(o + idx[has])
+                    # one copy of each seam curve (the panels on either side share it)
+                    m = pl.neighbours.get(side)
+                    at = seen.get(m, -1) if m is not None else -1
+                    if at < 0 or not (polys[at] is P or np.array_equal(polys[at], P)):
+                        at = len(polys)
+                        polys.append(P)
+                        if m is not None:
+                            seen[m] = at
+                    which.append(np.full(int(has.sum()), at, np.int64))
+                gf.append(o + idx[~has if P is not None else np.ones(k, bool)])
+                if k >= 3:
+                    gm.append(o + np.arange(1, k - 1))
+        empty = np.zeros(0, np.int64)
+        self.C, self.R = np.concatenate(C), np.concatenate(R)
+        self.g_nb = np.concatenate(gn) if gn else empty
+        self.which = np.concatenate(which) if which else empty
+        self.g_free = np.concatenate(gf) if gf else empty
+        self.g_mid = np.concatenate(gm) if gm else empty
+        self.curves = PolylineSet(polys) if polys else None
+        if self.pairs:
+            ja, sa, jb, sb, ii, jj, sg, u = zip(*self.pairs)
+            self.s_a = np.concatenate([self.off[a][s] + i for a, s, i in zip(ja, sa, ii)])
+            self.s_b = np.concatenate([self.off[b][s] + i for b, s, i in zip(jb, sb, jj)])
+            self.s_sg, self.s_u = np.concatenate(sg), np.concatenate(u)
+        else:
+            self.s_a = self.s_b = empty
+            self.s_sg, self.s_u = np.zeros(0), np.zeros((0, 3))
 
     def edge(self, x: NDArray[np.float64], j: int, side: float) -> NDArray[np.float64]:
         pl = self.plans[j]
@@ -148,19 +200,37 @@ class _Joint(SparseResiduals):
                 m = pl.neighbours.get(side)
                 if m is not None and pl.has[side].any():
                     by_curve.setdefault(m, []).append((j, side))
-        # every ordered pair of panels facing each other across a shared curve; the
-        # crossings of all of them in one k-d tree search (as the evaluation measures
-        # its seams: strips.evaluation._closest_crossings_many), not a dense matrix of
-        # every point of a's edge against every segment of b's (the half tunnel at
-        # 500 mm spent minutes building those)
+        # each edge, its direction and its across direction once per panel side (not
+        # once per pair: a curve with many pieces on either side has many pairs)
+        sides: dict[tuple[int, float], tuple[NDArray[np.float64], ...]] = {}
+        for ends in by_curve.values():
+            for j, side in ends:
+                E = self.edge(x, j, side)
+                t = _unit(np.gradient(E, axis=0)) if len(E) >= 2 else np.zeros_like(E)
+                u = _unit(np.cross(self.plans[j].normals, t))
+                u = np.where((_dot(u, E - self.plans[j].center) < 0)[:, None], -u, u)
+                sides[j, side] = (E, t, u, E.min(axis=0), E.max(axis=0))
+        # every ordered pair of panels facing each other across a shared curve whose
+        # edges come within the reach (a point ties to a crossing on b's edge within
+        # 0.25·wref of it, so a's box grown by that meets b's box: the other pairs tie
+        # nothing — half the tunnel's curves at 500 mm carry 20-odd pieces a side, a
+        # thousand pairs a curve, almost all far apart); the crossings of all of them
+        # in one k-d tree search (as the evaluation measures its seams:
+        # strips.evaluation._closest_crossings_many), not a dense matrix of every point
+        # of a's edge against every segment of b's
+        reach = 0.25 * wref
+
+        def near(a: tuple[int, float], b: tuple[int, float]) -> bool:
+            lo_a, hi_a, lo_b, hi_b = sides[a][3], sides[a][4], sides[b][3], sides[b][4]
+            return bool(np.all(lo_a - reach <= hi_b) and np.all(lo_b <= hi_a + reach))
+
         pairs = [(ja, sa, jb, sb) for ends in by_curve.values()
-                 for ja, sa in ends for jb, sb in ends if ja < jb]
+                 for ja, sa in ends for jb, sb in ends
+                 if ja < jb and near((ja, sa), (jb, sb))]
         EA, TA, UA, EB = [], [], [], []
         for ja, sa, jb, sb in pairs:
-            Ea, Eb = self.edge(x, ja, sa), self.edge(x, jb, sb)
-            t = _unit(np.gradient(Ea, axis=0)) if len(Ea) >= 2 else np.zeros_like(Ea)
-            u = _unit(np.cross(self.plans[ja].normals, t))
-            u = np.where((_dot(u, Ea - self.plans[ja].center) < 0)[:, None], -u, u)
+            Ea, t, u = sides[ja, sa][:3]
+            Eb = sides[jb, sb][0]
             ok_len = len(Ea) >= 2 and len(Eb) >= 2
             EA.append(Ea if ok_len else Ea[:0])
             TA.append(t if ok_len else t[:0])
@@ -210,57 +280,41 @@ class _Joint(SparseResiduals):
             vals.append(vv)
             nrow += n
 
-        for j, pl in enumerate(self.plans):
-            k = len(pl.center)
-            idx = np.arange(k)
-            for side in (1.0, -1.0):
-                o = self.off[j][side]
-                X = self.edge(x, j, side)
-                P = pl.polylines.get(side)
-                has = pl.has[side]
-                if w["neighbour"] > 0:
-                    wn = w["neighbour"]
-                    free = ~has if P is not None else np.ones(k, bool)
-                    if has.any() and P is not None:
-                        q, t, inside = _point_polyline(X[has], P, self.index[j][side])
-                        d = X[has] - q
-                        M = np.broadcast_to(np.eye(3), (len(q), 3, 3)) \
-                            - inside[:, None, None] * (t[:, :, None] * t[:, None, :])
-                        r3 = np.einsum("nij,nj->ni", M, d)
-                        g = np.einsum("nij,nj->ni", M, pl.rulings[has])
-                        n3 = len(q)
-                        add(wn * r3.ravel(), np.arange(3 * n3),
-                            np.repeat(o + idx[has], 3), wn * g.ravel(), 3 * n3)
-                    if free.any():
-                        nf = int(free.sum())
-                        add(wn * (x[o + idx[free]] - self.x0[o + idx[free]]), np.arange(nf),
-                            o + idx[free], np.full(nf, wn), nf)
-                if w["smooth"] > 0 and k >= 3:
-                    ws = w["smooth"]
-                    i = np.arange(1, k - 1)
-                    r3 = ws * (X[i - 1] - 2 * X[i] + X[i + 1])
-                    n3 = len(i)
-                    rr = np.arange(3 * n3)
-                    add(r3.ravel(), np.concatenate([rr, rr, rr]),
-                        np.concatenate([np.repeat(o + i - 1, 3), np.repeat(o + i, 3),
-                                        np.repeat(o + i + 1, 3)]),
-                        ws * np.concatenate([pl.rulings[i - 1].ravel(),
-                                             -2 * pl.rulings[i].ravel(),
-                                             pl.rulings[i + 1].ravel()]), 3 * n3)
-        if w["seam"] > 0:
+        C, R = self.C, self.R
+        E = C + x[:, None] * R                  # every trim point
+        if w["neighbour"] > 0:
+            wn = w["neighbour"]
+            g = self.g_nb
+            if g.size and self.curves is not None:
+                q, t, inside = self.curves.closest(E[g], self.which)
+                t = t * inside[:, None]         # (I − t tᵀ) inside a segment, I at a vertex
+                d = E[g] - q
+                r3 = d - t * _dot(t, d)[:, None]
+                dr = R[g] - t * _dot(t, R[g])[:, None]
+                add(wn * r3.ravel(), np.arange(3 * len(g)), np.repeat(g, 3), wn * dr.ravel(),
+                    3 * len(g))
+            g = self.g_free
+            if g.size:
+                add(wn * (x[g] - self.x0[g]), np.arange(len(g)), g, np.full(len(g), wn),
+                    len(g))
+        if w["smooth"] > 0 and self.g_mid.size:
+            ws = w["smooth"]
+            g = self.g_mid
+            r3 = ws * (E[g - 1] - 2 * E[g] + E[g + 1])
+            rr = np.arange(3 * len(g))
+            add(r3.ravel(), np.concatenate([rr, rr, rr]),
+                np.concatenate([np.repeat(g - 1, 3), np.repeat(g, 3), np.repeat(g + 1, 3)]),
+                ws * np.concatenate([R[g - 1].ravel(), -2 * R[g].ravel(), R[g + 1].ravel()]),
+                3 * len(g))
+        if w["seam"] > 0 and self.s_a.size:
             wm = w["seam"]
-            for ja, sa, jb, sb, ii, jj, sg, u in self.pairs:
-                Ea, Eb = self.edge(x, ja, sa), self.edge(x, jb, sb)
-                Y = (1 - sg)[:, None] * Eb[jj] + sg[:, None] * Eb[jj + 1]
-                r1 = wm * _dot(Ea[ii] - Y, u)
-                ra, rb = self.plans[ja].rulings, self.plans[jb].rulings
-                oa, ob = self.off[ja][sa], self.off[jb][sb]
-                n1 = len(ii)
-                rr = np.arange(n1)
-                add(r1, np.concatenate([rr, rr, rr]),
-                    np.concatenate([oa + ii, ob + jj, ob + jj + 1]),
-                    wm * np.concatenate([_dot(ra[ii], u), -(1 - sg) * _dot(rb[jj], u),
-                                         -sg * _dot(rb[jj + 1], u)]), n1)
+            ia, ib, sg, u = self.s_a, self.s_b, self.s_sg, self.s_u
+            Y = (1 - sg)[:, None] * E[ib] + sg[:, None] * E[ib + 1]
+            rr = np.arange(len(ia))
+            add(wm * _dot(E[ia] - Y, u), np.concatenate([rr, rr, rr]),
+                np.concatenate([ia, ib, ib + 1]),
+                wm * np.concatenate([_dot(R[ia], u), -(1 - sg) * _dot(R[ib], u),
+                                     -sg * _dot(R[ib + 1], u)]), len(ia))
         if w["regularise"] > 0:
             wr = w["regularise"]
             add(wr * (x - self.x0), np.arange(self.nvar), np.arange(self.nvar),
