@@ -139,6 +139,42 @@ def test_panel_coverage_of_half_a_square():
     assert pc["uncovered_area"] == pytest.approx(0.5 * 1000.0 ** 2, rel=0.05)
 
 
+def test_panel_coverage_counts_panels_within_the_reach_only():
+    # the same half-square panel lifted 30 mm off the plane: the line along the normal
+    # meets it at t = 30, so it covers within a reach of 31 mm and not within 29 mm
+    s = _square()
+    strip = _straight_strip(s, [-250.0, -500.0, 30.0], [0, 1, 0], 1000.0, 500.0, n=81)
+    assert panel_coverage(s, [strip], reach=31.0)["coverage"] == pytest.approx(0.5, abs=0.02)
+    assert panel_coverage(s, [strip], reach=29.0)["coverage"] == 0.0
+
+
+def test_lines_meet_finds_every_triangle_the_full_scan_finds():
+    # the k-d tree culling (nearest centroids first, then a ball of reach + ρ) against
+    # Möller-Trumbore over every triangle: a wavy sheet of thin triangles (long across
+    # the strip, as panel triangles are), lines from points at heights up to ±2 reach
+    # and in random directions; both answers must be the same set
+    from fabkit.strips.trim import _lines_meet, _meets
+    rng = np.random.default_rng(3)
+    x, y = np.meshgrid(np.linspace(0, 100, 41), np.linspace(0, 100, 6), indexing="ij")
+    z = 3.0 * np.sin(x / 9.0) * np.cos(y / 13.0)
+    G = np.stack([x, y, z], -1)
+    T = np.concatenate([np.stack([G[:-1, :-1], G[1:, :-1], G[:-1, 1:]], -2).reshape(-1, 3, 3),
+                        np.stack([G[:-1, 1:], G[1:, :-1], G[1:, 1:]], -2).reshape(-1, 3, 3)])
+    reach = 6.0
+    n = 1500
+    O = np.column_stack([rng.uniform(-10, 110, n), rng.uniform(-10, 110, n),
+                         rng.uniform(-2 * reach, 2 * reach, n)])
+    D = rng.normal(size=(n, 3)) + np.array([0.0, 0.0, 2.0])
+    D /= np.linalg.norm(D, axis=1)[:, None]
+    got = _lines_meet(O, D, T, reach)
+    i = np.repeat(np.arange(n), len(T))
+    f = np.tile(np.arange(len(T)), n)
+    full = np.zeros(n, bool)
+    full[i[_meets(O[i], D[i], T[f], reach)]] = True
+    assert 0.2 < full.mean() < 0.8                  # both kinds of line are asked
+    assert np.array_equal(got, full)
+
+
 def test_seam_counts_only_facing_portions():
     s = _square()
     a = _straight_strip(s, [-400.0, 0.0, 0.0], [1, 0, 0], 400.0, 100.0, sid="A")

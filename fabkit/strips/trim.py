@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from fabkit._util.arrays import dot as _dot
 from fabkit.geometry.surface import Location, Surface
 from fabkit.strips.binormal import binormal
 from fabkit.strips.checks import _diagnose
@@ -411,6 +412,63 @@ def screen(strips: list[Strip], surface: Surface, min_length: float
     return kept, report
 
 
+def _meets(O: NDArray[np.float64], D: NDArray[np.float64], T: NDArray[np.float64],
+           reach: float) -> NDArray[np.bool_]:
+    """Möller-Trumbore, pair by pair: whether the line ``O[i] + t·D[i]`` (``D`` unit)
+    meets the triangle ``T[i]`` (n, 3, 3) at ``|t| ≤ reach``."""
+    A, e1, e2 = T[:, 0], T[:, 1] - T[:, 0], T[:, 2] - T[:, 0]
+    p = np.cross(D, e2)
+    det = _dot(e1, p)
+    good = np.abs(det) > 1e-12 * np.sqrt(_dot(e1, e1) * _dot(e2, e2))
+    inv = np.where(good, 1.0 / np.where(good, det, 1.0), 0.0)
+    sv = O - A
+    u = _dot(sv, p) * inv
+    q = np.cross(sv, e1)
+    v = _dot(D, q) * inv
+    t = _dot(e2, q) * inv
+    return good & (u >= 0) & (v >= 0) & (u + v <= 1) & (np.abs(t) <= reach)
+
+
+def _lines_meet(O: NDArray[np.float64], D: NDArray[np.float64], T: NDArray[np.float64],
+                reach: float, near: int = 8) -> NDArray[np.bool_]:
+    """Whether the line ``O[i] + t·D[i]`` (``D`` unit) meets one of the triangles ``T``
+    (n, 3, 3) at ``|t| ≤ reach``.
+
+    Panels stand a few mm off the surface, so the line from a point under a panel
+    meets one of the few triangles whose centroids are nearest the point: those
+    ``near`` (a k-d tree of the centroids) are tried first, by Möller-Trumbore
+    (:func:`_meets`). For the points none of them settles, every triangle that can
+    meet the line within the reach: one met there has a point within ``reach`` of
+    ``O[i]``, so its centroid lies within ``reach + ρ`` (ρ the largest centroid-to-
+    corner distance) — not a ray traced to infinity (trimesh's ray queries took 9 s
+    for the 12,000 lines of a small patch, most of it on the lines under no panel)."""
+    from scipy.spatial import cKDTree
+
+    n = len(O)
+    met = np.zeros(n, bool)
+    if n == 0 or len(T) == 0:
+        return met
+    mid = T.mean(axis=1)
+    tree = cKDTree(mid)
+    k = min(near, len(T))
+    _, f = tree.query(O, k=k)
+    i = np.repeat(np.arange(n), k)
+    met[i[_meets(O[i], D[i], T[np.reshape(f, -1)], reach)]] = True
+    todo = np.flatnonzero(~met)
+    rho = float(np.sqrt(np.max(np.sum((T - mid[:, None]) ** 2, axis=2))))
+    radius = (reach + rho) * (1 + 1e-9) + 1e-12
+    per = max(1.0, len(T) * min(1.0, (radius / (float(np.ptp(mid, axis=0).max()) + 1e-300))
+                               ** 2))
+    batch = max(1, int(2_000_000 // per))              # bounded memory per batch
+    for c0 in range(0, len(todo), batch):
+        pts = todo[c0:c0 + batch]
+        pairs = cKDTree(O[pts]).sparse_distance_matrix(tree, radius, output_type="ndarray")
+        if len(pairs):
+            i, f = pts[pairs["i"]], pairs["j"]
+            met[i[_meets(O[i], D[i], T[f], reach)]] = True
+    return met
+
+
 def panel_coverage(surface: Surface, strips: list[Strip], *, reach: float,
                    max_points: int = 12_000, seed: int = 0) -> dict[str, Any]:
     """Share of the surface area under the panels.
@@ -426,25 +484,21 @@ def panel_coverage(surface: Surface, strips: list[Strip], *, reach: float,
     dict
         ``coverage`` (0..1), ``uncovered_area`` (length²), ``samples``.
     """
-    import trimesh
     fa = np.asarray(surface.face_areas)
     total = float(fa.sum())
     if not strips:
         return {"coverage": 0.0, "uncovered_area": total, "samples": 0}
     m = len(ACROSS)
-    verts, faces = [], []
-    off = 0
+    tris = []
     for s in strips:
         f = ACROSS[None, :, None]
         g = (np.asarray(s.left)[:, None, :] * (1 - f) + np.asarray(s.right)[:, None, :] * f)
         k = len(s)
-        verts.append(g.reshape(-1, 3))
-        i = np.arange(k - 1)[:, None] * m + np.arange(m - 1)[None, :]
-        a, b, c, d = i, i + 1, i + m, i + m + 1
-        faces.append(np.stack([np.stack([a, c, b], -1), np.stack([b, c, d], -1)], 2)
-                     .reshape(-1, 3) + off)
-        off += k * m
-    mesh = trimesh.Trimesh(np.concatenate(verts), np.concatenate(faces), process=False)
+        i = (np.arange(k - 1)[:, None] * m + np.arange(m - 1)[None, :]).ravel()
+        G = g.reshape(-1, 3)
+        tris.append(np.concatenate([np.stack([G[i], G[i + m], G[i + 1]], 1),
+                                    np.stack([G[i + 1], G[i + m], G[i + m + 1]], 1)]))
+    T = np.concatenate(tris)
     cen = np.asarray(surface.vertices)[np.asarray(surface.faces)].mean(1)
     nrm = np.asarray(surface.face_normals)
     w = fa
@@ -453,16 +507,6 @@ def panel_coverage(surface: Surface, strips: list[Strip], *, reach: float,
         pick = rng.choice(len(cen), size=max_points, replace=False, p=fa / total)
         cen, nrm = cen[pick], nrm[pick]
         w = np.full(max_points, total / max_points)
-    under = np.zeros(len(cen), bool)
-    for sgn in (1.0, -1.0):     # up and down the normal from the point
-        todo = np.nonzero(~under)[0]
-        if todo.size == 0:
-            break
-        loc, ray, _ = mesh.ray.intersects_location(cen[todo], sgn * nrm[todo],
-                                                   multiple_hits=True)
-        if len(ray):
-            dist = np.linalg.norm(loc - cen[todo][ray], axis=1)
-            hit = np.unique(ray[dist <= reach])
-            under[todo[hit]] = True
+    under = _lines_meet(cen, nrm, T, float(reach))
     cov = float(w[under].sum() / w.sum())
     return {"coverage": cov, "uncovered_area": (1.0 - cov) * total, "samples": len(cen)}
