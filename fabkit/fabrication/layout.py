@@ -821,19 +821,27 @@ def _find_place(outline: NDArray[np.float64], placed: list[Polygon],
             off = np.vstack([off, touch[ok]])
         order = np.lexsort((off[:, 0], off[:, 1]))       # bottom first, then left
         off = off[order]
-        if placed:
-            # cheap necessary test first: a few points of the part (its pole and a
-            # few outline points) must each lie outside the obstacle
-            probe = np.vstack([np.asarray(polylabel(Polygon(o), tolerance=0.05 * min(w, h))
-                                          .coords)[:1],
-                               o[np.linspace(0, len(o) - 1, min(len(o), 4)).astype(int)]])
-            pts = (off[:, None, :] + probe[None, :, :]).reshape(-1, 2)
-            hit = shapely.contains_xy(obstacle, pts[:, 0], pts[:, 1]).reshape(len(off), -1)
-            off = off[~hit.any(axis=1)]
+        # cheap necessary test first: a few points of the part (its pole, then a few
+        # outline points) must each lie outside the obstacle; point by point and chunk
+        # by chunk, bottom first, so a search stops at the first free place and most
+        # candidates of a full sheet are dropped by the pole alone (a 1,200-part
+        # layout spent most of its time probing all five points of every candidate)
+        probe = np.vstack([np.asarray(polylabel(Polygon(o), tolerance=0.05 * min(w, h))
+                                      .coords)[:1],
+                           o[np.linspace(0, len(o) - 1, min(len(o), 4)).astype(int)]]) \
+            if placed else np.zeros((0, 2))
         for chunk in range(0, len(off), 2048):
             part = off[chunk:chunk + 2048]
             if best is not None and part[0, 1] > best[0]:
                 break
+            if placed:
+                for px, py in probe.tolist():
+                    part = part[~shapely.contains_xy(obstacle, part[:, 0] + px,
+                                                     part[:, 1] + py)]
+                    if not len(part):
+                        break
+                if not len(part):
+                    continue
             polys = shapely.polygons(oc[None, :, :] + part[:, None, :])
             free = ~shapely.intersects(obstacle, polys) if placed else np.ones(len(part), bool)
             if free.any():
