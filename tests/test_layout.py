@@ -290,21 +290,35 @@ def _arc_strip(length: float, radius: float, width: float, n: int) -> np.ndarray
 
 
 def test_obstacle_holds_the_grown_parts_and_stays_close_to_them() -> None:
-    """_obstacle simplifies the placed parts (a strip has a vertex per ruling): it must
+    """_Obstacle simplifies the placed parts (a strip has a vertex per ruling): it must
     still hold every part grown by the spacing, and lie within 2 × 5 % of the spacing
-    (plus the round joins' chord error) of it, so parts are not pushed apart."""
-    from fabkit.fabrication.layout import _obstacle
+    (plus the round joins' chord error) of it, so parts are not pushed apart. Its point
+    test (a raster of the cells wholly inside, the polygon for the others) answers as
+    the polygon does, on points all over it, near its boundary and outside."""
+    from fabkit.fabrication.layout import _Obstacle
 
     spacing = 5.0
     parts = [Polygon(_arc_strip(4000.0, 9000.0, 500.0, 400)),
              shapely.affinity.translate(Polygon(_arc_strip(2500.0, -3000.0, 300.0, 300)),
                                         0.0, 700.0)]
-    ob = _obstacle(parts, spacing)
+    obs = _Obstacle(parts, spacing)
+    ob = obs.geom
     exact = shapely.union_all([p.buffer(spacing, quad_segs=16) for p in parts])
     assert ob.contains(exact.buffer(-1e-6))
     assert ob.difference(exact).buffer(-(0.1 * spacing + 0.05 * spacing)).is_empty
     assert shapely.get_num_coordinates(ob) < 0.5 * sum(shapely.get_num_coordinates(p)
                                                        for p in parts)
+    rng = np.random.default_rng(2)
+    x0, y0, x1, y1 = ob.bounds
+    xy = np.vstack([np.column_stack([rng.uniform(x0 - 50, x1 + 50, 20000),
+                                     rng.uniform(y0 - 50, y1 + 50, 20000)]),
+                    shapely.get_coordinates(ob.boundary)[::3]
+                    + rng.normal(scale=0.01, size=(len(shapely.get_coordinates(ob.boundary)
+                                                       [::3]), 2))])
+    want = shapely.contains_xy(ob, xy[:, 0], xy[:, 1])
+    assert 0.05 < want.mean() < 0.95
+    assert np.array_equal(obs.inside(xy[:, 0], xy[:, 1]), want)
+    assert obs._raster()[3].sum() > 100          # the raster answers many of them
 
 
 def test_long_curved_strips_are_laid_out_clean() -> None:

@@ -773,7 +773,7 @@ def _axis(lo: float, hi: float, step: float, extra: list[float]) -> NDArray[np.f
 
 def _find_place(outline: NDArray[np.float64], placed: list[Polygon],
                 usable: tuple[float, float], margin: float, spacing: float, rotate: bool,
-                obstacle: Any = None) -> NDArray[np.float64] | None:
+                obstacle: _Obstacle | None = None) -> NDArray[np.float64] | None:
     """A rigid motion (3, 3) putting ``outline`` on a sheet beside the ``placed``
     polygons, ``spacing`` clear of them and inside the margin: the lowest, then
     leftmost, free position over a grid of candidates (a fifth of the part's short
@@ -782,7 +782,7 @@ def _find_place(outline: NDArray[np.float64], placed: list[Polygon],
     if not given)."""
     clear = _clearance(spacing)
     if obstacle is None:
-        obstacle = _obstacle(placed, spacing)
+        obstacle = _Obstacle(placed, spacing)
     # contact candidates: a vertex of the part's test shape (below) on a corner of the
     # placed parts grown by the spacing (mitred, so a contact there is at least the
     # spacing away); they find the tight spots a grid misses (parallelograms stacked
@@ -794,6 +794,10 @@ def _find_place(outline: NDArray[np.float64], placed: list[Polygon],
     corners = np.concatenate([shapely.get_coordinates(
         p.buffer(clear + 2 * tol0, join_style="mitre").simplify(tol0)) for p in placed]) \
         if placed else np.zeros((0, 2))
+    # a corner inside the obstacle (in another part's spacing, as on a full sheet most
+    # are) would put a vertex of the test shape there: no free place touches it
+    if len(corners):
+        corners = corners[~obstacle.inside(corners[:, 0], corners[:, 1])]
     edges_x = [margin] + [p.bounds[2] + clear for p in placed]
     edges_y = [margin] + [p.bounds[3] + clear for p in placed]
     best: tuple[float, float, NDArray[np.float64]] | None = None
@@ -836,14 +840,14 @@ def _find_place(outline: NDArray[np.float64], placed: list[Polygon],
                 break
             if placed:
                 for px, py in probe.tolist():
-                    part = part[~shapely.contains_xy(obstacle, part[:, 0] + px,
-                                                     part[:, 1] + py)]
+                    part = part[~obstacle.inside(part[:, 0] + px, part[:, 1] + py)]
                     if not len(part):
                         break
                 if not len(part):
                     continue
             polys = shapely.polygons(oc[None, :, :] + part[:, None, :])
-            free = ~shapely.intersects(obstacle, polys) if placed else np.ones(len(part), bool)
+            free = ~shapely.intersects(obstacle.geom, polys) if placed \
+                else np.ones(len(part), bool)
             if free.any():
                 x, y = part[int(np.argmax(free))]
                 if best is None or (y, x) < (best[0], best[1]):
@@ -856,18 +860,48 @@ def _clearance(spacing: float) -> float:
     return spacing * (1.0 + 1e-9) + 1e-9
 
 
-def _obstacle(placed: list[Polygon], spacing: float) -> Any:
-    """Where no part may reach: the placed parts grown by the spacing (prepared).
+class _Obstacle:
+    """Where no part may reach: the placed parts grown by the spacing (``geom``,
+    prepared), with a raster of the cells that lie wholly inside it for the point
+    tests of :func:`_find_place` (:meth:`inside`).
 
     Each part is simplified within t = 5 % of the spacing and grown by t more, so the
     obstacle holds the exact one and lies within 2t of it: a strip's vertex per ruling
     made every point test against it slow."""
-    t = 0.05 * spacing
-    ob = shapely.union_all([p.simplify(t).buffer(_clearance(spacing) + t, join_style="round",
-                                                 quad_segs=4)
-                            for p in placed]) if placed else Polygon()
-    shapely.prepare(ob)
-    return ob
+
+    def __init__(self, placed: list[Polygon], spacing: float) -> None:
+        t = 0.05 * spacing
+        self.geom = shapely.union_all([
+            p.simplify(t).buffer(_clearance(spacing) + t, join_style="round", quad_segs=4)
+            for p in placed]) if placed else Polygon()
+        shapely.prepare(self.geom)
+        self._cells: tuple[float, float, float, NDArray[np.bool_]] | None = None
+
+    def _raster(self) -> tuple[float, float, float, NDArray[np.bool_]]:
+        if self._cells is None:
+            x0, y0, x1, y1 = self.geom.bounds if not self.geom.is_empty else (0, 0, 0, 0)
+            g = max((x1 - x0) / 256.0, (y1 - y0) / 256.0, 1e-9)
+            nx, ny = int(np.ceil((x1 - x0) / g)) + 1, int(np.ceil((y1 - y0) / g)) + 1
+            gx, gy = np.meshgrid(x0 + g * np.arange(nx), y0 + g * np.arange(ny))
+            boxes = shapely.box(gx, gy, gx + g, gy + g)
+            full = shapely.contains_properly(self.geom, boxes) if not self.geom.is_empty \
+                else np.zeros((ny, nx), bool)
+            self._cells = (float(x0), float(y0), float(g), np.asarray(full, bool))
+        return self._cells
+
+    def inside(self, x: NDArray[np.float64], y: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """``shapely.contains_xy(geom, x, y)``: points in a cell wholly inside are
+        inside; the others are asked of the polygon."""
+        x0, y0, g, full = self._raster()
+        i = np.floor((x - x0) / g).astype(np.int64)
+        j = np.floor((y - y0) / g).astype(np.int64)
+        ok = (i >= 0) & (j >= 0) & (i < full.shape[1]) & (j < full.shape[0])
+        out = np.zeros(len(x), bool)
+        out[ok] = full[j[ok], i[ok]]
+        rest = np.flatnonzero(~out)
+        if rest.size:
+            out[rest] = shapely.contains_xy(self.geom, x[rest], y[rest])
+        return out
 
 
 def _fill_sheets(groups: Placement, outlines: list[NDArray[np.float64]],
@@ -884,7 +918,7 @@ def _fill_sheets(groups: Placement, outlines: list[NDArray[np.float64]],
     area = [Polygon(o).area for o in outlines]
     sheets = [list(g) for g in groups]
     polys = [[Polygon(_tf(outlines[i], m)) for i, m in g] for g in sheets]
-    obstacles: dict[int, Any] = {}
+    obstacles: dict[int, _Obstacle] = {}
     room = usable[0] * usable[1]
     # a fixed amount of work (searches), not of time: same input, same layout
     budget = 2 * len(outlines)
@@ -907,7 +941,7 @@ def _fill_sheets(groups: Placement, outlines: list[NDArray[np.float64]],
                         break
                     budget -= 1
                     if dst not in obstacles:
-                        obstacles[dst] = _obstacle(polys[dst], spacing)
+                        obstacles[dst] = _Obstacle(polys[dst], spacing)
                     mm = _find_place(outlines[i], polys[dst], usable, margin, spacing, rotate,
                                      obstacles[dst])
                     if mm is None:
