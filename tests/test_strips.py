@@ -342,19 +342,37 @@ def test_paper_weights_without_developability_term(roof_setup):
 
 def test_curves_out_of_order_warn_and_the_farther_neighbour_is_ignored(roof_setup):
     s, cs = roof_setup
-    # curve 2 (cs[2]) has its neighbours cs[4] (100 mm off) and cs[5] (300 mm) on one side
+    # curve 2 (cs[2]) has its neighbours cs[4] (200 mm off) and cs[5] (300 mm) on one side
     with pytest.warns(RuntimeWarning, match="same side of it; its panel ignores curve 3"):
-        td = S.tangent_developable(s, [cs[3], cs[4], cs[2], cs[5]], width=100.0,
+        td = S.tangent_developable(s, [cs[3], cs[4], cs[2], cs[5]], width=200.0,
                                    optimize=False)
     t = next(t for t in td if t.meta["curve_index"] == 2)
     assert t.meta["neighbours"]["ignored"] == 3
-    # trimmed at cs[4] on one side, at width/2 = 50 mm on the other
+    # trimmed at cs[4] on one side (within WIDE_SIDE = 3 half widths), at width/2 =
+    # 100 mm on the other
     assert sorted(t.meta["trim"].values()) == ["neighbour", "width"]
     off = t.center_offsets if t.meta["trim"]["left"] == "width" else t.widths - t.center_offsets
-    assert np.allclose(off, 50.0)
+    assert np.allclose(off, 100.0)
     with pytest.raises(GeometryError, match="same side of it and no width"), \
             pytest.warns(RuntimeWarning, match="same side"):
         S.tangent_developable(s, [cs[3], cs[4], cs[2], cs[5]], optimize=False)
+
+
+def test_a_seam_curve_beyond_a_hole_is_not_reached(roof_setup):
+    """Under gaps="cut" a ruling reaches its seam curve only within WIDE_SIDE half widths
+    across (tangent_trim._trim): a curve 400 mm off is the seam of a 300 mm panel (3 ×
+    150 = 450 mm) but not of a 200 mm one (3 × 100 = 300 mm), which is trimmed at half
+    its width instead (the half tunnel at 500 mm had panels 4-7 m wide, trimmed at a
+    curve beyond a hole of the pattern)."""
+    from fabkit.strips.tangent_trim import WIDE_SIDE
+    s, cs = roof_setup
+    assert WIDE_SIDE == 3.0
+    wide = S.tangent_developable(s, [cs[2], cs[6]], width=300.0, optimize=False)[0]
+    assert "neighbour" in wide.meta["trim"].values()
+    assert np.median(wide.widths) > 400.0
+    narrow = S.tangent_developable(s, [cs[2], cs[6]], width=200.0, optimize=False)[0]
+    assert sorted(narrow.meta["trim"].values()) == ["width", "width"]
+    assert np.allclose(narrow.widths, 200.0, rtol=1e-6)
 
 
 # ---------------------------------------------------------------------------- evaluation

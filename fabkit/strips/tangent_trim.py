@@ -29,6 +29,10 @@ if TYPE_CHECKING:  # pragma: no cover
 #: max(width/2, the seam's median distance) (step 3, :func:`_trim`).
 CLIP_UNREACHED = 1.5
 
+#: Under gaps="cut", a ruling reaches its seam curve only within this many half widths
+#: across (:func:`_trim`).
+WIDE_SIDE = 3.0
+
 #: A bare stretch shorter than this times the width gets no binormal panel (a run
 #: screens out panels shorter than a quarter of the width).
 FILL_MIN = 0.25
@@ -94,6 +98,16 @@ def _trim(p: NDArray[np.float64], r: NDArray[np.float64], s: NDArray[np.float64]
             vv, dist, at_end = _line_polyline(p, r, P, sign, vmax)
             ok = np.isfinite(dist) & (dist <= 0.5 * np.abs(vv)) \
                 & ~(at_end & (dist > 1e-3 * np.abs(vv)))
+            if clip and width is not None:
+                # a seam curve met farther than WIDE_SIDE half widths across (along the
+                # ruling: divided by the sine of its angle to the tangent) is not this
+                # panel's seam but a curve beyond a hole of the pattern: such rulings
+                # do not reach it (the half tunnel at 500 mm had panels 4-7 m wide,
+                # rulings square to the curve, trimmed at a curve two rows away)
+                tg = np.gradient(p, axis=0)
+                tg /= np.maximum(np.linalg.norm(tg, axis=1), 1e-300)[:, None]
+                sn = np.maximum(np.linalg.norm(np.cross(tg, r), axis=1), math.sin(thr))
+                ok &= np.abs(vv) <= WIDE_SIDE * 0.5 * width / sn
             if miss is not None:
                 miss[sign] = np.where(ok, dist, np.inf)
             if ok.any():
