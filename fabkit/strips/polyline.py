@@ -135,18 +135,11 @@ class PolylineSet:
             near = self._tm.query_ball_point(
                 Xs[pts], rho[pts] + self.half[which[pts]] * (1 + 1e-9) + self.margin,
                 return_sorted=False)
-            cnt = np.fromiter((len(c) for c in near), np.int64, len(pts))
-            cand = np.fromiter((i for c in near for i in c), np.int64, int(cnt.sum()))
-            owner = np.repeat(pts, cnt)
+            owner, cand = _flattened(near, pts)
             keep = self.owner_s[cand] == which[owner]
-            cand, owner = cand[keep], owner[keep]
-            w = X[owner] - self.p0[cand]
-            s = np.clip(_dot(w, self.d[cand]) / self.cc[cand], 0.0, 1.0)
-            g = w - s[:, None] * self.d[cand]
-            dist = _dot(g, g)
-            order = np.lexsort((cand, dist, owner))  # by point, then distance, then segment
-            first = order[np.r_[0, np.flatnonzero(np.diff(owner[order])) + 1]]
-            j[owner[first]], sj[owner[first]] = cand[first], s[first]
+            at, seg, par = _first_closest(X, owner[keep], cand[keep], self.p0, self.d,
+                                          self.cc)
+            j[at], sj[at] = seg, par
         for i in np.flatnonzero(~own).tolist():     # far from its own polyline
             m = int(which[i])
             ix = self._own.setdefault(m, PolylineIndex(self.polylines[m]))
@@ -194,16 +187,34 @@ def _segment_of(X: NDArray[np.float64], P: NDArray[np.float64],
     rho, _ = vertices.query(X)
     near = midpoints.query_ball_point(X, rho + ix.half * (1 + 1e-9) + 1e-12,
                                       return_sorted=False)
-    cnt = np.fromiter((len(c) for c in near), np.int64, n)
+    owner, cand = _flattened(near, np.arange(n))
+    _, j, s = _first_closest(X, owner, cand, p0, d, cc)
+    return j, s
+
+
+def _flattened(near: Any, rows: NDArray[np.int64]
+               ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """A k-d tree ball query's candidate lists (one per point ``rows[i]``) as flat
+    arrays: the point of each candidate and the candidate."""
+    cnt = np.fromiter((len(c) for c in near), np.int64, len(rows))
     cand = np.fromiter((i for c in near for i in c), np.int64, int(cnt.sum()))
-    owner = np.repeat(np.arange(n), cnt)
+    return np.repeat(rows, cnt), cand
+
+
+def _first_closest(X: NDArray[np.float64], owner: NDArray[np.int64], cand: NDArray[np.int64],
+                   p0: NDArray[np.float64], d: NDArray[np.float64], cc: NDArray[np.float64]
+                   ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
+    """Of the candidate segments ``cand`` (start ``p0``, direction ``d``, squared length
+    ``cc``) of the points ``X[owner]``: for each point, the closest one, of equally
+    close ones the first. Returns the points (ascending), their segments and the
+    parameters ``s`` in [0, 1] on them."""
     w = X[owner] - p0[cand]
     s = np.clip(_dot(w, d[cand]) / cc[cand], 0.0, 1.0)
     g = w - s[:, None] * d[cand]
     dist = _dot(g, g)
     order = np.lexsort((cand, dist, owner))  # by point, then distance, then segment
     first = order[np.r_[0, np.flatnonzero(np.diff(owner[order])) + 1]]
-    return cand[first], s[first]
+    return owner[first], cand[first], s[first]
 
 
 def _side_of(p: NDArray[np.float64], B: NDArray[np.float64], P: NDArray[np.float64],
