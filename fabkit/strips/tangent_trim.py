@@ -91,6 +91,17 @@ def _trim(p: NDArray[np.float64], r: NDArray[np.float64], s: NDArray[np.float64]
     v: dict[float, NDArray[np.float64]] = {}
     has: dict[float, NDArray[np.bool_]] = {}
     trim: dict[float, str] = {}
+    reach = None
+    if clip and width is not None and sides:
+        # a seam curve met farther than WIDE_SIDE half widths across (along the ruling:
+        # divided by the sine of its angle to the tangent) is not this panel's seam but
+        # a curve beyond a hole of the pattern: such rulings do not reach it (the half
+        # tunnel at 500 mm had panels 4-7 m wide, rulings square to the curve, trimmed
+        # at a curve two rows away)
+        tg = np.gradient(p, axis=0)
+        tg /= np.maximum(np.linalg.norm(tg, axis=1), 1e-300)[:, None]
+        sn = np.maximum(np.linalg.norm(np.cross(tg, r), axis=1), math.sin(thr))
+        reach = WIDE_SIDE * 0.5 * width / sn
     for sign in (1.0, -1.0):
         if sign in sides:
             P = np.asarray(cs[sides[sign]].points, dtype=np.float64)
@@ -98,16 +109,8 @@ def _trim(p: NDArray[np.float64], r: NDArray[np.float64], s: NDArray[np.float64]
             vv, dist, at_end = _line_polyline(p, r, P, sign, vmax)
             ok = np.isfinite(dist) & (dist <= 0.5 * np.abs(vv)) \
                 & ~(at_end & (dist > 1e-3 * np.abs(vv)))
-            if clip and width is not None:
-                # a seam curve met farther than WIDE_SIDE half widths across (along the
-                # ruling: divided by the sine of its angle to the tangent) is not this
-                # panel's seam but a curve beyond a hole of the pattern: such rulings
-                # do not reach it (the half tunnel at 500 mm had panels 4-7 m wide,
-                # rulings square to the curve, trimmed at a curve two rows away)
-                tg = np.gradient(p, axis=0)
-                tg /= np.maximum(np.linalg.norm(tg, axis=1), 1e-300)[:, None]
-                sn = np.maximum(np.linalg.norm(np.cross(tg, r), axis=1), math.sin(thr))
-                ok &= np.abs(vv) <= WIDE_SIDE * 0.5 * width / sn
+            if reach is not None:
+                ok &= np.abs(vv) <= reach
             if miss is not None:
                 miss[sign] = np.where(ok, dist, np.inf)
             if ok.any():

@@ -244,11 +244,11 @@ class _Joint(SparseResiduals):
         jbest, dist, _ = _closest_crossings_many(
             np.concatenate(EA), np.concatenate(TA), Eb_all,
             np.repeat(np.arange(len(pairs)), na), starts_b,
-            np.full(len(pairs), 0.25 * wref))
+            np.full(len(pairs), reach))
         at = np.concatenate([[0], np.cumsum(na)])
         for q, (ja, sa, jb, sb) in enumerate(pairs):
             a0, a1 = int(at[q]), int(at[q + 1])
-            ok = dist[a0:a1] < 0.25 * wref
+            ok = dist[a0:a1] < reach
             if not ok.any():
                 continue
             ii = np.flatnonzero(ok)
